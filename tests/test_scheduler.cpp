@@ -159,6 +159,28 @@ nodes:
   }
 }
 
+TEST_CASE("a node that finishes ends the run after its outputs and the rest of that instant") {
+  for (int threads : {1, 2}) {
+    INFO(threads << " threads");
+    const auto outcome = run_graph(R"(
+scheduler: {base_rate_hz: 1000, duration_s: 1}
+nodes:
+  - {name: done, plugin: counter_source, rate_hz: 100, params: {finish_at: 4}}
+  - {name: other, plugin: counter_source, rate_hz: 100, deadline_s: 0}
+)",
+                                   {"scheduler.threads=" + std::to_string(threads)});
+    REQUIRE(outcome.error.empty());
+    CHECK(outcome.reason == StopReason::kFinished);
+    CHECK_THAT(outcome.scheduler->finished_by(),
+               Catch::Equals("node 'done': finished on request"));
+    // Release 4 happens at 40 ms and commits at its deadline, 50 ms; the synchronous node
+    // released at 50 ms still runs in that instant.
+    CHECK(outcome.scalars.at("done.count").size() == 5);
+    CHECK(outcome.scalars.at("other.count").size() == 6);
+    CHECK(outcome.scheduler->instants() == 51);
+  }
+}
+
 TEST_CASE("on_failure: continue keeps the rest of the graph running") {
   const auto outcome = run_graph(R"(
 scheduler: {base_rate_hz: 1000, duration_s: 0.1}

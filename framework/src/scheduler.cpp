@@ -70,6 +70,8 @@ std::string_view to_string(StopReason reason) {
       return "node failure";
     case StopReason::kDeadlineMiss:
       return "deadline miss";
+    case StopReason::kFinished:
+      return "finished";
   }
   return "?";
 }
@@ -115,6 +117,7 @@ struct Scheduler::NodeRuntime {
   // Job handshake with a worker thread.
   std::atomic<std::uint32_t> job_state{kIdle};
   bool job_failed = false;
+  bool job_finished = false;  ///< The job returned Status::finished(); job_error holds why.
   std::string job_error;
   std::int64_t job_end_ns = 0;
   NodeStatistics stats;
@@ -467,6 +470,9 @@ void Scheduler::execute(NodeRuntime& node) {
   if (Status status = guarded([&] { return node.node->tick(node.tick); }); !status.is_ok()) {
     node.job_failed = true;
     node.job_error = status.message();
+  } else if (status.is_finished()) {
+    node.job_finished = true;
+    node.job_error = status.message();
   }
   node.job_end_ns = monotonic_ns();
   node.stats.execution.record(node.job_end_ns - begin);
@@ -523,6 +529,12 @@ void Scheduler::finish_job(NodeRuntime& node, std::int64_t tick, bool late) {
                tick);
       }
     }
+  }
+  if (node.job_finished) {
+    // Section 7: a finished node ends the run once its outputs are committed.
+    node.job_finished = false;
+    if (!stop_reason_) finished_by_ = fmt::format("node '{}': {}", node.spec->name, node.job_error);
+    request_stop(StopReason::kFinished);
   }
   for (std::size_t k = 0; k < node.held_slot.size(); ++k) {
     if (node.held_slot[k] >= 0) {

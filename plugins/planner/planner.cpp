@@ -75,12 +75,16 @@ class Planner final : public omniflow::Node {
   omniflow::Status tick(const omniflow::TickContext& context) override {
     const omniflow::PlanarPose* pose = pose_in_.get();
     const omniflow::PlanarPose* goal = goal_in_.get();
-    if (pose == nullptr || goal == nullptr) return omniflow::Status::ok();
+    if (goal == nullptr) return omniflow::Status::ok();
     omniflow::Path& path = path_out_.write();
-    path.header = {context.time_ns, static_cast<std::uint32_t>(context.release_index),
-                   omniflow::Frame::kWorld};
+    // The path carries the goal's sequence, so whoever asked can tell which request it answers.
+    path.header = {context.time_ns, goal->header.sequence, omniflow::Frame::kWorld};
     path.waypoints.clear();
     path.length_m = 0.0;
+    if (pose == nullptr) {
+      path.status = omniflow::PathStatus::kNoPose;
+      return omniflow::Status::ok();
+    }
     const omniflow::OccupancyGrid* grid = grid_in_.get();
     if (grid == nullptr || grid->width_cells == 0) {
       path.status = omniflow::PathStatus::kNoMap;

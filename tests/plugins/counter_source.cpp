@@ -16,6 +16,8 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"fail_at", ParamType::kInt, "", "-1", -1, 1e12, nullptr,
      "Release index whose tick returns an error"},
     {"throw_at", ParamType::kInt, "", "-1", -1, 1e12, nullptr, "Release index whose tick throws"},
+    {"finish_at", ParamType::kInt, "", "-1", -1, 1e12, nullptr,
+     "Release index whose tick publishes and then ends the run"},
     {"busy_us", ParamType::kInt, "us", "0", 0, 1e7, nullptr, "Spin this long in every tick"},
     {"busy_every", ParamType::kInt, "", "1", 1, 1e9, nullptr, "Spin only every n-th release"},
     {"allocate", ParamType::kBool, "", "false", 0, 0, nullptr,
@@ -37,6 +39,7 @@ class CounterSource final : public omniflow::Node {
     step_ = p.get_double("step");
     fail_at_ = p.get_int("fail_at");
     throw_at_ = p.get_int("throw_at");
+    finish_at_ = p.get_int("finish_at");
     busy_ns_ = p.get_int("busy_us") * 1000;
     busy_every_ = p.get_int("busy_every");
     allocate_ = p.get_bool("allocate");
@@ -63,6 +66,7 @@ class CounterSource final : public omniflow::Node {
     message.header = {context.time_ns, static_cast<std::uint32_t>(n),
                       omniflow::Frame::kUnspecified};
     message.value = start_ + step_ * static_cast<double>(n);
+    if (n == finish_at_) return omniflow::Status::finished("finished on request");
     return omniflow::Status::ok();
   }
   omniflow::Status stop() override {
@@ -75,6 +79,7 @@ class CounterSource final : public omniflow::Node {
   double step_ = 1;
   std::int64_t fail_at_ = -1;
   std::int64_t throw_at_ = -1;
+  std::int64_t finish_at_ = -1;
   std::int64_t busy_ns_ = 0;
   std::int64_t busy_every_ = 1;
   bool allocate_ = false;

@@ -8,6 +8,9 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"x_m", ParamType::kDouble, "m", "0.0", -1e9, 1e9, nullptr, "x"},
     {"z_m", ParamType::kDouble, "m", "0.0", -1e9, 1e9, nullptr, "z"},
     {"theta_rad", ParamType::kDouble, "rad", "0.0", -10, 10, nullptr, "heading"},
+    {"jump_at_s", ParamType::kDouble, "s", "-1", -1, 1e9, nullptr,
+     "From this time on (if >= 0), x is offset by jump_x_m"},
+    {"jump_x_m", ParamType::kDouble, "m", "0.0", -1e9, 1e9, nullptr, "Size of the jump in x"},
 };
 constexpr omniflow::PortDecl kPorts[] = {
     {"pose", omniflow::PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false, "The pose"},
@@ -21,6 +24,8 @@ class PoseSource final : public omniflow::Node {
              p.get_double("x_m"),
              p.get_double("z_m"),
              p.get_double("theta_rad")};
+    jump_at_ns_ = static_cast<std::int64_t>(p.get_double("jump_at_s") * 1e9);
+    jump_x_m_ = p.get_double("jump_x_m");
     output_ = context.output<omniflow::PlanarPose>("pose");
     return omniflow::Status::ok();
   }
@@ -28,11 +33,14 @@ class PoseSource final : public omniflow::Node {
     auto& pose = output_.write();
     pose = pose_;
     pose.header.stamp_ns = context.time_ns;
+    if (jump_at_ns_ >= 0 && context.time_ns >= jump_at_ns_) pose.x_m += jump_x_m_;
     return omniflow::Status::ok();
   }
 
  private:
   omniflow::PlanarPose pose_;
+  std::int64_t jump_at_ns_ = -1;
+  double jump_x_m_ = 0.0;
   omniflow::Output<omniflow::PlanarPose> output_;
 };
 }  // namespace

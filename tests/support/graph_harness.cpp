@@ -67,13 +67,22 @@ class Capture final : public MessageObserver {
       : graph_(graph), outcome_(outcome), digest_(graph) {}
   void on_publish(int channel, std::int64_t time_ns, const void* message) override {
     digest_.on_publish(channel, time_ns, message);
-    if (graph_.channels[static_cast<std::size_t>(channel)].type->name == Path::kTypeName) {
-      outcome_.paths[graph_.channel_name(channel)].push_back(*static_cast<const Path*>(message));
-    }
+    keep(channel, message, outcome_.paths);
+    keep(channel, message, outcome_.poses);
+    keep(channel, message, outcome_.wheel_commands);
+    keep(channel, message, outcome_.wheel_speeds);
+    keep(channel, message, outcome_.filter_states);
+    keep(channel, message, outcome_.tracking);
     if (graph_.channels[static_cast<std::size_t>(channel)].type->name == Scalar::kTypeName) {
       const auto& scalar = *static_cast<const Scalar*>(message);
       outcome_.scalars[graph_.channel_name(channel)].push_back(
           {time_ns, scalar.header.stamp_ns, scalar.header.sequence, scalar.value});
+    }
+  }
+  template <class T>
+  void keep(int channel, const void* message, std::map<std::string, std::vector<T>>& into) {
+    if (graph_.channels[static_cast<std::size_t>(channel)].type->name == T::kTypeName) {
+      into[graph_.channel_name(channel)].push_back(*static_cast<const T*>(message));
     }
   }
   void finish() {

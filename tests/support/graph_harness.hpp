@@ -35,6 +35,11 @@ struct RunOutcome {
   StopReason reason = StopReason::kCompleted;
   std::map<std::string, std::vector<ScalarSample>> scalars;  ///< By "node.port".
   std::map<std::string, std::vector<Path>> paths;            ///< By "node.port".
+  std::map<std::string, std::vector<PlanarPose>> poses;      ///< By "node.port".
+  std::map<std::string, std::vector<WheelCommand>> wheel_commands;
+  std::map<std::string, std::vector<WheelSpeeds>> wheel_speeds;
+  std::map<std::string, std::vector<FilterState>> filter_states;
+  std::map<std::string, std::vector<TrackingStatus>> tracking;
   std::map<std::string, std::uint64_t> digests;              ///< By "node.port".
   std::uint64_t combined_digest = 0;
   std::unique_ptr<Scheduler> scheduler;  ///< Kept for statistics; already stopped.

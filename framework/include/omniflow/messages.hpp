@@ -231,10 +231,12 @@ enum class PathStatus : std::uint8_t {
   kStartBlocked = 2,  ///< The start lies in a blocked (or inflated) cell.
   kGoalBlocked = 3,
   kOutOfMap = 4,
-  kNoMap = 5,  ///< No occupancy grid has arrived yet.
+  kNoMap = 5,   ///< No occupancy grid has arrived yet.
+  kNoPose = 6,  ///< No pose to plan from has arrived yet.
 };
 
 /// A planned path of metric waypoints in the world frame (cell centres for grid plans).
+/// header.sequence is the sequence number of the goal request it answers.
 struct Path {
   static constexpr std::string_view kTypeName = "omniflow.Path";
   Header header;
@@ -264,6 +266,39 @@ struct FilterState {
     v("header", header);
     v("state", state);
     v("covariance", covariance);
+  }
+};
+
+/// What the path tracker is doing (Fig. 4).
+enum class TrackingState : std::uint8_t {
+  kIdle = 0,             ///< No path yet.
+  kTranslating = 1,      ///< Heading for the next cell centre O_i.
+  kRotating = 2,         ///< Inside radius r of O_i, turning toward O_{i+1}.
+  kGoalReached = 3,      ///< Inside radius r of the last waypoint; wheels stopped.
+  kReplanRequested = 4,  ///< The path is blocked or the robot strayed; waiting for a new one.
+  kNoPath = 5,           ///< The planner answered with a status other than valid.
+};
+
+/// Progress of the path tracker, for the mission and for monitoring.
+struct TrackingStatus {
+  static constexpr std::string_view kTypeName = "omniflow.TrackingStatus";
+  Header header;
+  TrackingState state = TrackingState::kIdle;
+  std::uint32_t path_sequence = 0;    ///< header.sequence of the path being tracked.
+  std::uint32_t waypoint_index = 0;   ///< i: index of the target O_i in that path.
+  std::uint32_t replan_requests = 0;  ///< Count since start; a new request increments it.
+  double distance_to_target_m = 0.0;  ///< From the estimated position to O_i.
+  double cross_track_error_m = 0.0;   ///< From the estimated position to segment O_{i-1} O_i.
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("state", state);
+    v("path_sequence", path_sequence);
+    v("waypoint_index", waypoint_index);
+    v("replan_requests", replan_requests);
+    v("distance_to_target_m", distance_to_target_m);
+    v("cross_track_error_m", cross_track_error_m);
   }
 };
 
@@ -308,6 +343,7 @@ struct TypeList {};
 /// Every type a port may carry. The framework creates channels, hashes and (later) serialises
 /// by walking this list, so a new message type is added here and nowhere else.
 using MessageTypes = TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds,
-                              WheelCommand, PointSet, OccupancyGrid, Path, FilterState, NodeHealth>;
+                              WheelCommand, PointSet, OccupancyGrid, Path, FilterState,
+                              TrackingStatus, NodeHealth>;
 
 }  // namespace omniflow

@@ -28,6 +28,8 @@
 //   Must not allocate, block, or do I/O in real-time graphs. Returning an error or throwing marks
 //   the node failed: the framework stops it, reports it, and (unless the graph says
 //   on_failure: continue) stops the graph safely. It never crashes the process.
+//   Returning Status::finished(why) ends the run normally once this job's outputs are committed
+//   (a mission that reached its last goal); the rest of that instant still runs.
 // stop()
 //   Called once, on the main thread, if start() succeeded, after the node's last tick has returned:
 //   at the end of the run, on Ctrl-C or SIGTERM, or after a failure. Release devices and flush
@@ -50,7 +52,7 @@
 namespace omniflow {
 
 /// Bumped whenever PluginDescriptor, Node, or the port binding layout changes incompatibly.
-inline constexpr std::uint32_t kPluginAbiVersion = 1;
+inline constexpr std::uint32_t kPluginAbiVersion = 2;
 inline constexpr const char* kPluginEntrySymbol = "omniflow_plugin_descriptor";
 
 enum class ParamType : std::uint32_t { kBool = 0, kInt = 1, kDouble = 2, kString = 3, kPath = 4 };
@@ -97,19 +99,27 @@ struct PluginDescriptor {
   void (*destroy)(Node*);
 };
 
-/// Success or a reason. Success carries no allocation, so tick() may return it freely.
+/// Success, an error with its reason, or the node's request to end the run (with its reason).
+/// Success carries no allocation, so tick() may return it freely.
 class [[nodiscard]] Status final {
  public:
   static Status ok() { return Status(); }
-  static Status error(std::string message) { return Status(std::move(message)); }
-  bool is_ok() const { return ok_; }
+  static Status error(std::string message) { return Status(Kind::kError, std::move(message)); }
+  /// From tick(): the node's work is done and the run should end normally (section 7 of
+  /// docs/scheduler.md). Anywhere else it is treated as success.
+  static Status finished(std::string reason) {
+    return Status(Kind::kFinished, std::move(reason));
+  }
+  bool is_ok() const { return kind_ != Kind::kError; }
+  bool is_finished() const { return kind_ == Kind::kFinished; }
   const std::string& message() const { return message_; }
 
  private:
+  enum class Kind : std::uint8_t { kOk, kError, kFinished };
   Status() = default;
-  explicit Status(std::string message) : message_(std::move(message)), ok_(false) {}
+  Status(Kind kind, std::string message) : message_(std::move(message)), kind_(kind) {}
   std::string message_;
-  bool ok_ = true;
+  Kind kind_ = Kind::kOk;
 };
 
 using ParamValue = std::variant<bool, std::int64_t, double, std::string>;

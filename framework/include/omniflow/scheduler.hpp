@@ -53,6 +53,7 @@ enum class StopReason {
   kStopRequested,  ///< The stop flag was raised (Ctrl-C, SIGTERM, a test).
   kNodeFailure,    ///< A node failed and its policy is stop_graph.
   kDeadlineMiss,   ///< A node missed a deadline and its policy is stop.
+  kFinished,       ///< A node returned Status::finished(): its work is done.
 };
 std::string_view to_string(StopReason reason);
 
@@ -97,6 +98,8 @@ class Scheduler final {
   NodeState node_state(int node) const;
   /// Why a node failed, or "".
   const std::string& node_failure(int node) const;
+  /// After StopReason::kFinished: which node ended the run and the reason it gave.
+  const std::string& finished_by() const { return finished_by_; }
   /// Realtime mode: how late the control loop woke up after each absolute sleep.
   const DurationHistogram& wakeup_latency() const { return wakeup_latency_; }
   /// Realtime mode: how long each instant took on the control loop, from wake-up to sleep
@@ -144,6 +147,7 @@ class Scheduler final {
   bool pinned_ = false;
   cpu_set_t worker_cpus_{};  ///< Held open while running realtime: PM QoS request for 0 us.
   std::vector<std::string> warnings_;
+  std::string finished_by_;
 };
 
 }  // namespace omniflow

@@ -1,0 +1,203 @@
+// The kalman_filter node: visual pose and wheel encoders in, fused planar state out (README.md).
+#include <cmath>
+#include <optional>
+
+#include <fmt/format.h>
+
+#include "omniflow/omni_kinematics.hpp"
+#include "omniflow/planar_geometry.hpp"
+#include "omniflow/plugin.hpp"
+#include "planar_kalman_filter.hpp"
+
+namespace {
+
+using omniflow::ParamType;
+using omniflow::PortDirection;
+using omniflow::estimation::PlanarKalmanFilter;
+
+constexpr omniflow::ParamDecl kParams[] = {
+    {"k1", ParamType::kDouble, "m^2/s^4", "0.25", 0.0, 1e6, nullptr, "Eq. 9: variance of x''"},
+    {"k2", ParamType::kDouble, "m^2/s^4", "0.25", 0.0, 1e6, nullptr, "Eq. 9: variance of z''"},
+    {"k3", ParamType::kDouble, "rad^2/s^4", "0.01", 0.0, 1e6, nullptr,
+     "Eq. 9: variance of theta'' (0.1^2 in the paper's Fig. 11)"},
+    {"pose_stddev_m", ParamType::kDouble, "m", "0.01", 1e-9, 100.0, nullptr,
+     "Eq. 10: standard deviation of the visual x and z"},
+    {"pose_stddev_rad", ParamType::kDouble, "rad", "0.01", 1e-9, 10.0, nullptr,
+     "Eq. 10: standard deviation of the visual theta"},
+    {"wheel_speed_stddev_rad_per_s", ParamType::kDouble, "rad/s", "0.1", 1e-9, 100.0, nullptr,
+     "Noise of each encoder wheel speed, slip included; carried through eq. 6"},
+    {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
+    {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
+    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0,
+     nullptr, "alpha_1 of eq. 6"},
+    {"nis_gate_probability", ParamType::kDouble, "", "0.999", 0.5, 1.0, nullptr,
+     "Measurements whose NIS exceeds this chi-square(3) quantile are rejected (1 disables)"},
+    {"reinitialise_after_rejections", ParamType::kInt, "", "30", 1, 1e9, nullptr,
+     "After this many visual poses in a row fail the gate, the filter restarts from the next"},
+    {"initial_speed_stddev_m_per_s", ParamType::kDouble, "m/s", "0.1", 1e-9, 100.0, nullptr,
+     "Prior on x' and z' when the first pose initialises the filter"},
+    {"initial_rate_stddev_rad_per_s", ParamType::kDouble, "rad/s", "0.1", 1e-9, 100.0, nullptr,
+     "Prior on theta' when the first pose initialises the filter"},
+};
+
+constexpr omniflow::PortDecl kPorts[] = {
+    {"pose", PortDirection::kInput, omniflow::PlanarPose::kTypeName, false,
+     "Visual pose (x, z, theta), world frame, at camera rate"},
+    {"wheel_speeds", PortDirection::kInput, omniflow::WheelSpeeds::kTypeName, false,
+     "Encoder wheel speeds, at encoder rate"},
+    {"state", PortDirection::kOutput, omniflow::FilterState::kTypeName, false,
+     "[x, x', z, z', theta, theta'] and covariance, world frame"},
+    {"estimate", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
+     "Filtered pose, world frame"},
+};
+
+class KalmanFilterNode final : public omniflow::Node {
+ public:
+  omniflow::Status configure(omniflow::ConfigureContext& context) override {
+    const auto& p = context.params();
+    if (context.period_ns() <= 0) {
+      return omniflow::Status::error("kalman_filter predicts at a fixed rate: give it rate_hz");
+    }
+    dt_s_ = static_cast<double>(context.period_ns()) * 1e-9;
+    const double probability = p.get_double("nis_gate_probability");
+    const double gate = probability >= 1.0 ? std::numeric_limits<double>::infinity()
+                                           : omniflow::estimation::chi_square_quantile(
+                                                 probability, 3);
+    filter_.emplace(PlanarKalmanFilter::ProcessNoise{p.get_double("k1"), p.get_double("k2"),
+                                                     p.get_double("k3")},
+                    gate);
+    kinematics_.emplace(p.get_double("wheel_radius_m"), p.get_double("center_to_wheel_m"),
+                        p.get_double("first_wheel_angle_rad"));
+    const double pose_m = p.get_double("pose_stddev_m");
+    const double pose_rad = p.get_double("pose_stddev_rad");
+    pose_covariance_ = PlanarKalmanFilter::Vector3(pose_m * pose_m, pose_m * pose_m,
+                                                   pose_rad * pose_rad)
+                           .asDiagonal();
+    // Body-velocity covariance from independent wheel noise: J^-1 diag(sigma^2) J^-T.
+    const double wheel_variance = std::pow(p.get_double("wheel_speed_stddev_rad_per_s"), 2);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        double sum = 0.0;
+        for (int w = 0; w < 3; ++w)
+          sum += kinematics_->inverse_row(i)[w] * kinematics_->inverse_row(j)[w];
+        body_velocity_covariance_(i, j) = wheel_variance * sum;
+      }
+    }
+    reinitialise_after_ = p.get_int("reinitialise_after_rejections");
+    initial_speed_variance_ = std::pow(p.get_double("initial_speed_stddev_m_per_s"), 2);
+    initial_rate_variance_ = std::pow(p.get_double("initial_rate_stddev_rad_per_s"), 2);
+    pose_in_ = context.input<omniflow::PlanarPose>("pose");
+    wheels_in_ = context.input<omniflow::WheelSpeeds>("wheel_speeds");
+    state_out_ = context.output<omniflow::FilterState>("state");
+    estimate_out_ = context.output<omniflow::PlanarPose>("estimate");
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status tick(const omniflow::TickContext& context) override {
+    PlanarKalmanFilter& filter = *filter_;
+    const omniflow::PlanarPose* pose = pose_in_.fresh() ? pose_in_.get() : nullptr;
+    if (!initialised_) {
+      // Until the first visual pose there is nothing to anchor the position to. A filter whose
+      // poses keep failing the gate has lost track (a kidnapped robot, a wrong prior) and
+      // starts again the same way, rather than ignoring the camera for ever.
+      if (pose == nullptr) return omniflow::Status::ok();
+      PlanarKalmanFilter::State s;
+      s << pose->x_m, 0.0, pose->z_m, 0.0, pose->theta_rad, 0.0;
+      PlanarKalmanFilter::Covariance p = PlanarKalmanFilter::Covariance::Zero();
+      p(PlanarKalmanFilter::kX, PlanarKalmanFilter::kX) = pose_covariance_(0, 0);
+      p(PlanarKalmanFilter::kZ, PlanarKalmanFilter::kZ) = pose_covariance_(1, 1);
+      p(PlanarKalmanFilter::kTheta, PlanarKalmanFilter::kTheta) = pose_covariance_(2, 2);
+      p(PlanarKalmanFilter::kVx, PlanarKalmanFilter::kVx) = initial_speed_variance_;
+      p(PlanarKalmanFilter::kVz, PlanarKalmanFilter::kVz) = initial_speed_variance_;
+      p(PlanarKalmanFilter::kOmega, PlanarKalmanFilter::kOmega) = initial_rate_variance_;
+      filter.reset(s, p);
+      initialised_ = true;
+      pose = nullptr;  // used up by the initialisation
+    } else {
+      filter.predict(dt_s_);
+    }
+    if (wheels_in_.fresh()) {
+      update_from_wheels(*wheels_in_.get());
+    }
+    if (pose != nullptr) {
+      ++pose_updates_;
+      const auto result =
+          filter.update_pose({pose->x_m, pose->z_m, pose->theta_rad}, pose_covariance_);
+      consecutive_rejections_ =
+          result == PlanarKalmanFilter::Update::kRejected ? consecutive_rejections_ + 1 : 0;
+      if (consecutive_rejections_ >= reinitialise_after_) {
+        initialised_ = false;
+        consecutive_rejections_ = 0;
+        ++reinitialisations_;
+      }
+    }
+    publish(context);
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status stop() override {
+    fmt::print(
+        "kalman_filter: {} pose and {} wheel updates, {} rejected by the NIS gate, {} restarts\n",
+        pose_updates_, wheel_updates_, filter_ ? filter_->rejected() : 0, reinitialisations_);
+    return omniflow::Status::ok();
+  }
+
+ private:
+  void update_from_wheels(const omniflow::WheelSpeeds& wheels) {
+    // Eq. 6 inverted gives the body twist in the robot frame; the filter's velocities are in
+    // the world frame, so the twist is turned by the current heading estimate.
+    const omniflow::BodyTwist body = kinematics_->twist(wheels.wheel_rad_per_s);
+    const double theta = filter_->state()[PlanarKalmanFilter::kTheta];
+    const omniflow::PlanarVector world =
+        omniflow::world_from_robot(theta, {body.vx_m_per_s, body.vz_m_per_s});
+    PlanarKalmanFilter::Matrix3 rotation = PlanarKalmanFilter::Matrix3::Identity();
+    rotation.topLeftCorner<2, 2>() << std::cos(theta), -std::sin(theta), std::sin(theta),
+        std::cos(theta);
+    const PlanarKalmanFilter::Matrix3 covariance =
+        rotation * body_velocity_covariance_ * rotation.transpose();
+    ++wheel_updates_;
+    filter_->update_velocity({world.x, world.z, body.omega_rad_per_s}, covariance);
+  }
+
+  void publish(const omniflow::TickContext& context) {
+    const auto& s = filter_->state();
+    const auto& p = filter_->covariance();
+    const auto sequence = static_cast<std::uint32_t>(context.release_index);
+    omniflow::FilterState& state = state_out_.write();
+    state.header = {context.time_ns, sequence, omniflow::Frame::kWorld};
+    for (int i = 0; i < 6; ++i) {
+      state.state[static_cast<std::size_t>(i)] = s[i];
+      for (int j = 0; j < 6; ++j)
+        state.covariance[static_cast<std::size_t>(6 * i + j)] = p(i, j);
+    }
+    omniflow::PlanarPose& estimate = estimate_out_.write();
+    estimate.header = state.header;
+    estimate.x_m = s[PlanarKalmanFilter::kX];
+    estimate.z_m = s[PlanarKalmanFilter::kZ];
+    estimate.theta_rad = s[PlanarKalmanFilter::kTheta];
+  }
+
+  std::optional<PlanarKalmanFilter> filter_;
+  std::optional<omniflow::OmniKinematics> kinematics_;
+  double dt_s_ = 0.0;
+  PlanarKalmanFilter::Matrix3 pose_covariance_ = PlanarKalmanFilter::Matrix3::Identity();
+  PlanarKalmanFilter::Matrix3 body_velocity_covariance_ = PlanarKalmanFilter::Matrix3::Identity();
+  double initial_speed_variance_ = 0.0;
+  double initial_rate_variance_ = 0.0;
+  bool initialised_ = false;
+  std::int64_t reinitialise_after_ = 30;
+  std::int64_t consecutive_rejections_ = 0;
+  std::uint64_t reinitialisations_ = 0;
+  std::uint64_t pose_updates_ = 0;
+  std::uint64_t wheel_updates_ = 0;
+  omniflow::Input<omniflow::PlanarPose> pose_in_;
+  omniflow::Input<omniflow::WheelSpeeds> wheels_in_;
+  omniflow::Output<omniflow::FilterState> state_out_;
+  omniflow::Output<omniflow::PlanarPose> estimate_out_;
+};
+
+}  // namespace
+
+OMNIFLOW_PLUGIN(KalmanFilterNode, "kalman_filter", "0.1.0",
+                "Linear Kalman filter (Algorithm 2) fusing visual pose and wheel encoders",
+                kParams, kPorts)
