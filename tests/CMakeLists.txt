@@ -25,6 +25,7 @@ omniflow_framework_test(test_scheduler)
 omniflow_framework_test(test_determinism)
 omniflow_framework_test(test_cli)
 omniflow_framework_test(test_histogram)
+omniflow_framework_test(test_omni_kinematics)
 add_dependencies(test_plugin_loading
   omniflow_broken_bad_abi omniflow_broken_no_entry omniflow_broken_unresolved_symbol
   omniflow_broken_missing_dependency omniflow_broken_bad_port_type omniflow_broken_twin_a

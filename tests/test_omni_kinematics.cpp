@@ -1,0 +1,79 @@
+// Eq. 6 and its inverse, saturation, and the planar helpers the navigation plugins share.
+#include <cmath>
+#include <numbers>
+
+#include <catch2/catch.hpp>
+
+#include "omniflow/omni_kinematics.hpp"
+#include "omniflow/planar_geometry.hpp"
+
+using omniflow::BodyTwist;
+using omniflow::OmniKinematics;
+
+TEST_CASE("eq. 6: each wheel's speed is its tangential contact velocity over r") {
+  const OmniKinematics kinematics(0.05, 0.20);
+  // Pure rotation: every wheel turns at L omega / r.
+  for (double w : kinematics.wheel_speeds({0.0, 0.0, 1.0}))
+    CHECK(w == Approx(0.20 / 0.05));
+  // Forward at 1 m/s with wheels at 60, 180 and 300 degrees: -sin(alpha_i) / r.
+  const auto forward = kinematics.wheel_speeds({1.0, 0.0, 0.0});
+  CHECK(forward[0] == Approx(-std::sin(std::numbers::pi / 3) / 0.05));
+  CHECK(forward[1] == Approx(0.0).margin(1e-12));
+  CHECK(forward[2] == Approx(std::sin(std::numbers::pi / 3) / 0.05));
+  // Sideways: cos(alpha_i) / r.
+  const auto left = kinematics.wheel_speeds({0.0, 1.0, 0.0});
+  CHECK(left[0] == Approx(0.5 / 0.05));
+  CHECK(left[1] == Approx(-1.0 / 0.05));
+  CHECK(left[2] == Approx(0.5 / 0.05));
+}
+
+TEST_CASE("the inverse of eq. 6 recovers any twist, for any mounting angle") {
+  for (double alpha : {0.0, std::numbers::pi / 3, 1.0, -2.5}) {
+    const OmniKinematics kinematics(0.04, 0.17, alpha);
+    for (const BodyTwist twist : {BodyTwist{0.3, -0.1, 0.5}, BodyTwist{-1.0, 2.0, -3.0}}) {
+      const BodyTwist back = kinematics.twist(kinematics.wheel_speeds(twist));
+      CHECK(back.vx_m_per_s == Approx(twist.vx_m_per_s).margin(1e-12));
+      CHECK(back.vz_m_per_s == Approx(twist.vz_m_per_s).margin(1e-12));
+      CHECK(back.omega_rad_per_s == Approx(twist.omega_rad_per_s).margin(1e-12));
+    }
+  }
+  // The closed form for 120 degrees: omega = r / (3 L) sum(phi').
+  const OmniKinematics kinematics(0.05, 0.20);
+  CHECK(kinematics.twist({1.0, 2.0, 3.0}).omega_rad_per_s == Approx(0.05 / 0.6 * 6.0));
+}
+
+TEST_CASE("saturation scales all three wheels together, keeping the direction of motion") {
+  const OmniKinematics kinematics(0.05, 0.20);
+  const BodyTwist wanted{2.0, 1.0, 0.5};
+  auto wheels = kinematics.wheel_speeds(wanted);
+  const double scale = OmniKinematics::saturate(wheels, 20.0);
+  CHECK(scale < 1.0);
+  CHECK(std::max({std::abs(wheels[0]), std::abs(wheels[1]), std::abs(wheels[2])}) ==
+        Approx(20.0));
+  const BodyTwist got = kinematics.twist(wheels);
+  CHECK(got.vx_m_per_s / got.vz_m_per_s == Approx(2.0));
+  CHECK(got.omega_rad_per_s / got.vx_m_per_s == Approx(0.25));
+  auto slow = kinematics.wheel_speeds({0.1, 0.0, 0.0});
+  const auto before = slow;
+  CHECK(OmniKinematics::saturate(slow, 20.0) == 1.0);
+  CHECK(slow == before);
+}
+
+TEST_CASE("bad geometry is refused") {
+  CHECK_THROWS_WITH(OmniKinematics(0.0, 0.2), Catch::Contains("must be positive"));
+  CHECK_THROWS_WITH(OmniKinematics(0.05, -1.0), Catch::Contains("must be positive"));
+}
+
+TEST_CASE("angles wrap to [-pi, pi) and frames rotate both ways") {
+  CHECK(omniflow::wrap_angle(std::numbers::pi) == Approx(-std::numbers::pi));
+  CHECK(omniflow::wrap_angle(-std::numbers::pi) == Approx(-std::numbers::pi));
+  CHECK(omniflow::wrap_angle(3 * std::numbers::pi / 2) == Approx(-std::numbers::pi / 2));
+  CHECK(omniflow::wrap_angle(-7.0) == Approx(-7.0 + 2 * std::numbers::pi));
+  CHECK(omniflow::wrap_angle(0.25) == 0.25);
+  const auto world = omniflow::world_from_robot(std::numbers::pi / 2, {1.0, 0.0});
+  CHECK(world.x == Approx(0.0).margin(1e-15));
+  CHECK(world.z == Approx(1.0));
+  const auto back = omniflow::robot_from_world(0.3, omniflow::world_from_robot(0.3, {0.2, -0.7}));
+  CHECK(back.x == Approx(0.2));
+  CHECK(back.z == Approx(-0.7));
+}
