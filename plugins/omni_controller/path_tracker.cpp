@@ -1,0 +1,146 @@
+#include "path_tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "omniflow/planar_geometry.hpp"
+
+namespace omniflow::control {
+
+PathTracker::PathTracker(const TrackerParameters& parameters, std::size_t capacity)
+    : parameters_(parameters) {
+  path_.reserve(capacity);
+}
+
+void PathTracker::set_path(std::span<const Waypoint> waypoints) {
+  path_.assign(waypoints.begin(), waypoints.end());
+  index_ = 0;
+  phase_ = Phase::kTranslate;
+  hold_heading_set_ = false;
+  state_ = path_.empty() ? TrackingState::kNoPath : TrackingState::kTranslating;
+}
+
+void PathTracker::set_no_path() {
+  path_.clear();
+  state_ = TrackingState::kNoPath;
+}
+
+void PathTracker::request_replan() {
+  if (state_ == TrackingState::kReplanRequested) return;
+  state_ = TrackingState::kReplanRequested;
+  ++replan_requests_;
+}
+
+bool PathTracker::remaining_path_blocked(const OccupancyGrid& grid) const {
+  if (grid.resolution_m <= 0.0) return false;
+  for (std::size_t k = index_; k < path_.size(); ++k) {
+    const double c = std::floor((path_[k].x_m - grid.origin_x_m) / grid.resolution_m);
+    const double r = std::floor((path_[k].z_m - grid.origin_z_m) / grid.resolution_m);
+    if (c < 0 || r < 0 || c >= grid.width_cells || r >= grid.height_cells) continue;
+    const std::uint8_t cell = grid.cells[static_cast<std::size_t>(r) * grid.width_cells +
+                                         static_cast<std::size_t>(c)];
+    if (cell != OccupancyGrid::kUnknown && cell >= OccupancyGrid::kBlocked) return true;
+  }
+  return false;
+}
+
+double PathTracker::turn_rate(double heading_error) const {
+  return std::clamp(parameters_.heading_gain_per_s * heading_error,
+                    -parameters_.max_rate_rad_per_s, parameters_.max_rate_rad_per_s);
+}
+
+double PathTracker::heading_to_next(std::size_t index) const {
+  const Waypoint& a = path_[index];
+  const Waypoint& b = path_[index + 1];
+  return std::atan2(b.z_m - a.z_m, b.x_m - a.x_m);
+}
+
+bool PathTracker::stops_at(std::size_t index, double theta_rad) const {
+  if (index + 1 >= path_.size()) return true;
+  return std::abs(wrap_angle(heading_to_next(index) - theta_rad)) >
+         parameters_.heading_tolerance_rad;
+}
+
+double PathTracker::cross_track(double x_m, double z_m) const {
+  // Before the first segment there is nothing to stray from: a fresh path starts at the robot.
+  if (index_ == 0) return 0.0;
+  const Waypoint& b = path_[index_];
+  const Waypoint& a = path_[index_ - 1];
+  const double dx = b.x_m - a.x_m, dz = b.z_m - a.z_m;
+  const double length_squared = dx * dx + dz * dz;
+  const double t =
+      length_squared > 0.0
+          ? std::clamp(((x_m - a.x_m) * dx + (z_m - a.z_m) * dz) / length_squared, 0.0, 1.0)
+          : 0.0;
+  return std::hypot(x_m - (a.x_m + t * dx), z_m - (a.z_m + t * dz));
+}
+
+TrackerCommand PathTracker::stand_still(double x_m, double z_m) {
+  TrackerCommand command;
+  command.state = state_;
+  command.waypoint_index = static_cast<std::uint32_t>(index_);
+  if (!path_.empty()) {
+    command.distance_to_target_m = std::hypot(path_[index_].x_m - x_m, path_[index_].z_m - z_m);
+  }
+  return command;
+}
+
+TrackerCommand PathTracker::update(double x_m, double z_m, double theta_rad) {
+  if (state_ != TrackingState::kTranslating && state_ != TrackingState::kRotating) {
+    return stand_still(x_m, z_m);
+  }
+  if (!hold_heading_set_) {
+    hold_heading_ = theta_rad;  // until the first rotation, keep the heading the path found
+    hold_heading_set_ = true;
+  }
+  const double deviation = cross_track(x_m, z_m);
+  if (deviation > parameters_.max_deviation_m) {
+    request_replan();
+    return stand_still(x_m, z_m);
+  }
+  // At most one waypoint change per step on the rotate side, but any number of pass-through
+  // waypoints (turns within beta) on the translate side: the loop ends by returning.
+  for (;;) {
+    const Waypoint& target = path_[index_];
+    const double dx = target.x_m - x_m, dz = target.z_m - z_m;
+    const double distance = std::hypot(dx, dz);
+    TrackerCommand command;
+    command.waypoint_index = static_cast<std::uint32_t>(index_);
+    command.distance_to_target_m = distance;
+    command.cross_track_error_m = deviation;
+    if (phase_ == Phase::kTranslate && distance <= parameters_.arrival_radius_m) {
+      if (index_ + 1 == path_.size()) {
+        state_ = TrackingState::kGoalReached;
+        command.state = state_;
+        return command;
+      }
+      phase_ = Phase::kRotate;
+    }
+    if (phase_ == Phase::kRotate) {
+      const double desired = heading_to_next(index_);
+      const double error = wrap_angle(desired - theta_rad);
+      if (std::abs(error) > parameters_.heading_tolerance_rad) {
+        state_ = TrackingState::kRotating;
+        command.state = state_;
+        command.twist.omega_rad_per_s = turn_rate(error);
+        return command;
+      }
+      hold_heading_ = desired;
+      ++index_;
+      phase_ = Phase::kTranslate;
+      continue;
+    }
+    state_ = TrackingState::kTranslating;
+    double speed = parameters_.speed_m_per_s;
+    if (stops_at(index_, hold_heading_)) {
+      speed = std::min(speed, distance / parameters_.approach_time_s);
+    }
+    const PlanarVector velocity =
+        robot_from_world(theta_rad, {speed * dx / distance, speed * dz / distance});
+    command.state = state_;
+    command.twist = {velocity.x, velocity.z, turn_rate(wrap_angle(hold_heading_ - theta_rad))};
+    return command;
+  }
+}
+
+}  // namespace omniflow::control

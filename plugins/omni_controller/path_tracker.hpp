@@ -1,0 +1,85 @@
+// The paper's path-tracking strategy (Fig. 4) as a plain class, driven by the omni_controller
+// node and tested without the framework.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "omniflow/messages.hpp"
+#include "omniflow/omni_kinematics.hpp"
+
+namespace omniflow::control {
+
+struct TrackerParameters {
+  double speed_m_per_s = 0.3;           ///< kp1: translation speed toward O_i.
+  double heading_gain_per_s = 3.0;      ///< kp2: omega = kp2 e_theta.
+  double max_rate_rad_per_s = 1.5;      ///< |omega| limit.
+  double arrival_radius_m = 0.03;       ///< r: O_i is reached inside this radius.
+  double heading_tolerance_rad = 0.05;  ///< beta: rotation ends within +-beta.
+  double approach_time_s = 0.5;         ///< Before a stop, speed <= distance / this.
+  double max_deviation_m = 0.3;         ///< Further than this from the segment: re-plan.
+};
+
+/// Where the tracker is and what it asks of the base.
+struct TrackerCommand {
+  BodyTwist twist;  ///< Robot frame.
+  TrackingState state = TrackingState::kIdle;
+  std::uint32_t waypoint_index = 0;
+  double distance_to_target_m = 0.0;
+  double cross_track_error_m = 0.0;
+};
+
+/// Fig. 4. With the estimated pose p, heading theta and the current target O_i:
+///
+///   translate: outside radius r of O_i, move toward it in robot coordinates,
+///                v_R = Rot(theta)^T kp1 (O_i - p) / |O_i - p|,
+///              holding the heading of the segment O_{i-1} O_i with omega = kp2 e_theta,
+///              e_theta = wrap(theta_d - theta). Before a stop (the goal, or a turn larger
+///              than beta), the speed is min(kp1, |O_i - p| / approach_time) so the robot
+///              arrives instead of overshooting;
+///   rotate:    inside r, turn toward O_{i+1} (theta_d = atan2(O_{i+1} - O_i)) with
+///              omega = kp2 e_theta and no translation, until |e_theta| <= beta; then i + 1;
+///   stop:      inside r of the last waypoint.
+///
+/// Straying further than max_deviation from the segment, or a map that blocks the rest of the
+/// path, stops the robot and asks for a new plan.
+class PathTracker final {
+ public:
+  /// `capacity` waypoints are reserved up front, so paths up to that length never allocate.
+  explicit PathTracker(const TrackerParameters& parameters, std::size_t capacity = 65536);
+
+  void set_path(std::span<const Waypoint> waypoints);
+  /// The planner found no path: stand still until a new one arrives.
+  void set_no_path();
+  /// Stand still and wait for a new path.
+  void request_replan();
+  /// True if a remaining waypoint lies in a blocked cell of `grid`.
+  bool remaining_path_blocked(const OccupancyGrid& grid) const;
+
+  /// One control step from the estimated pose (world frame).
+  TrackerCommand update(double x_m, double z_m, double theta_rad);
+
+  TrackingState state() const { return state_; }
+  std::uint32_t replan_requests() const { return replan_requests_; }
+
+ private:
+  enum class Phase : std::uint8_t { kTranslate, kRotate };
+
+  TrackerCommand stand_still(double x_m, double z_m);
+  double turn_rate(double heading_error) const;
+  double heading_to_next(std::size_t index) const;
+  bool stops_at(std::size_t index, double theta_rad) const;
+  double cross_track(double x_m, double z_m) const;
+
+  TrackerParameters parameters_;
+  std::vector<Waypoint> path_;
+  std::size_t index_ = 0;
+  Phase phase_ = Phase::kTranslate;
+  TrackingState state_ = TrackingState::kIdle;
+  double hold_heading_ = 0.0;
+  bool hold_heading_set_ = false;
+  std::uint32_t replan_requests_ = 0;
+};
+
+}  // namespace omniflow::control

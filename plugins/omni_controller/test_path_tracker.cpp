@@ -1,0 +1,165 @@
+// Fig. 4 in closed loop with an ideal omni base (the pose integrates the commanded twist):
+// straight runs without stopping, rotation in place at turns, arrival, re-plan requests.
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include <catch2/catch.hpp>
+
+#include "omniflow/planar_geometry.hpp"
+#include "path_tracker.hpp"
+
+using omniflow::TrackingState;
+using omniflow::Waypoint;
+using omniflow::control::PathTracker;
+using omniflow::control::TrackerCommand;
+using omniflow::control::TrackerParameters;
+
+namespace {
+
+struct Base {
+  double x = 0.0, z = 0.0, theta = 0.0;
+  void apply(const TrackerCommand& command, double dt) {
+    const auto v = omniflow::world_from_robot(theta, {command.twist.vx_m_per_s,
+                                                      command.twist.vz_m_per_s});
+    x += v.x * dt;
+    z += v.z * dt;
+    theta = omniflow::wrap_angle(theta + command.twist.omega_rad_per_s * dt);
+  }
+};
+
+struct Run {
+  std::vector<TrackerCommand> commands;
+  Base end;
+};
+
+Run drive(PathTracker& tracker, Base base, int steps, double dt = 0.01) {
+  Run run;
+  for (int k = 0; k < steps; ++k) {
+    const TrackerCommand command = tracker.update(base.x, base.z, base.theta);
+    run.commands.push_back(command);
+    base.apply(command, dt);
+    if (command.state == TrackingState::kGoalReached) break;
+  }
+  run.end = base;
+  return run;
+}
+
+std::vector<Waypoint> cells(std::initializer_list<std::pair<double, double>> centres) {
+  std::vector<Waypoint> path;
+  for (auto [x, z] : centres)
+    path.push_back({x, z, 0.0});
+  return path;
+}
+
+}  // namespace
+
+TEST_CASE("a straight path is driven at kp1 without stopping, and ends inside radius r") {
+  TrackerParameters parameters;
+  PathTracker tracker(parameters);
+  std::vector<Waypoint> path;
+  for (int i = 0; i < 11; ++i)
+    path.push_back({0.05 + 0.1 * i, 0.05, 0.0});
+  tracker.set_path(path);
+  const Run run = drive(tracker, {0.05, 0.05, 0.0}, 2000);
+  REQUIRE(run.commands.back().state == TrackingState::kGoalReached);
+  for (const auto& c : run.commands)
+    CHECK(c.state != TrackingState::kRotating);
+  // Mid-way it moves forward at kp1 with no turn.
+  const TrackerCommand& middle = run.commands[run.commands.size() / 3];
+  CHECK(middle.twist.vx_m_per_s == Approx(0.3));
+  CHECK(middle.twist.vz_m_per_s == Approx(0.0).margin(1e-12));
+  CHECK(std::hypot(run.end.x - 1.05, run.end.z - 0.05) <= parameters.arrival_radius_m);
+  // 1 m at 0.3 m/s plus the slow approach: between 3.3 s and 5 s.
+  const double seconds = static_cast<double>(run.commands.size()) * 0.01;
+  CHECK(seconds > 3.3);
+  CHECK(seconds < 5.0);
+}
+
+TEST_CASE("at a turn the robot rotates in place toward the next cell, then goes on") {
+  TrackerParameters parameters;
+  PathTracker tracker(parameters);
+  tracker.set_path(cells({{0.05, 0.05}, {0.15, 0.05}, {0.25, 0.05}, {0.25, 0.15}, {0.25, 0.25}}));
+  const Run run = drive(tracker, {0.05, 0.05, 0.0}, 5000);
+  REQUIRE(run.commands.back().state == TrackingState::kGoalReached);
+  bool rotated = false;
+  for (const auto& c : run.commands) {
+    if (c.state != TrackingState::kRotating) continue;
+    rotated = true;
+    CHECK(c.waypoint_index == 2);  // only at the corner O_2
+    CHECK(c.twist.vx_m_per_s == 0.0);
+    CHECK(c.twist.vz_m_per_s == 0.0);
+    CHECK(c.twist.omega_rad_per_s > 0.0);  // +90 degrees, counter-clockwise
+    CHECK(c.distance_to_target_m <= parameters.arrival_radius_m + 0.003);
+  }
+  CHECK(rotated);
+  CHECK(std::abs(run.end.theta - std::numbers::pi / 2) <= parameters.heading_tolerance_rad + 0.01);
+  CHECK(std::hypot(run.end.x - 0.25, run.end.z - 0.25) <= parameters.arrival_radius_m);
+}
+
+TEST_CASE("a turn within beta is passed through without rotating") {
+  TrackerParameters parameters;
+  PathTracker tracker(parameters);
+  const double bend = 0.5 * parameters.heading_tolerance_rad;
+  tracker.set_path(cells({{0.0, 0.0},
+                          {0.2, 0.0},
+                          {0.2 + 0.2 * std::cos(bend), 0.2 * std::sin(bend)}}));
+  const Run run = drive(tracker, {0.0, 0.0, 0.0}, 3000);
+  REQUIRE(run.commands.back().state == TrackingState::kGoalReached);
+  for (const auto& c : run.commands)
+    CHECK(c.state != TrackingState::kRotating);
+}
+
+TEST_CASE("translation is in robot coordinates: an omni base moves sideways when it must") {
+  PathTracker tracker(TrackerParameters{});
+  tracker.set_path(cells({{1.0, 0.0}, {2.0, 0.0}}));
+  // Facing +z, the target lies to the robot's right (-z_R), 1 m away.
+  const TrackerCommand c = tracker.update(0.0, 0.0, std::numbers::pi / 2);
+  CHECK(c.state == TrackingState::kTranslating);
+  CHECK(c.twist.vx_m_per_s == Approx(0.0).margin(1e-12));
+  CHECK(c.twist.vz_m_per_s == Approx(-0.3));
+  CHECK(c.twist.omega_rad_per_s == Approx(0.0).margin(1e-12));  // holds its heading
+}
+
+TEST_CASE("straying beyond the allowed deviation stops the robot and asks once for a new plan") {
+  TrackerParameters parameters;
+  parameters.max_deviation_m = 0.2;
+  PathTracker tracker(parameters);
+  tracker.set_path(cells({{0.0, 0.0}, {1.0, 0.0}, {2.0, 0.0}}));
+  CHECK(tracker.update(0.0, 0.0, 0.0).state == TrackingState::kTranslating);  // O_0 reached
+  CHECK(tracker.update(0.5, 0.1, 0.0).state == TrackingState::kTranslating);
+  const TrackerCommand strayed = tracker.update(0.5, 0.3, 0.0);
+  CHECK(strayed.state == TrackingState::kReplanRequested);
+  CHECK(strayed.twist.vx_m_per_s == 0.0);
+  CHECK(tracker.replan_requests() == 1);
+  tracker.update(0.5, 0.3, 0.0);
+  CHECK(tracker.replan_requests() == 1);  // one request until a new path comes
+  tracker.set_path(cells({{0.55, 0.35}, {2.0, 0.0}}));
+  CHECK(tracker.update(0.5, 0.3, 0.0).state == TrackingState::kTranslating);
+}
+
+TEST_CASE("a map that blocks the rest of the path is noticed, one behind the robot is not") {
+  PathTracker tracker(TrackerParameters{});
+  tracker.set_path(cells({{0.05, 0.05}, {0.15, 0.05}, {0.25, 0.05}, {0.35, 0.05}}));
+  omniflow::OccupancyGrid grid;
+  grid.width_cells = 4;
+  grid.height_cells = 1;
+  grid.resolution_m = 0.1;
+  grid.cells = {0, 0, 0, omniflow::OccupancyGrid::kBlocked};
+  CHECK(tracker.remaining_path_blocked(grid));
+  grid.cells = {omniflow::OccupancyGrid::kBlocked, 0, 0, 0};
+  Base base{0.05, 0.05, 0.0};
+  for (int k = 0; k < 100; ++k)
+    base.apply(tracker.update(base.x, base.z, base.theta), 0.01);  // past O_0 and O_1
+  CHECK_FALSE(tracker.remaining_path_blocked(grid));
+  grid.cells = {0, 0, omniflow::OccupancyGrid::kUnknown, 0};
+  CHECK_FALSE(tracker.remaining_path_blocked(grid));  // unknown is not known to be blocked
+}
+
+TEST_CASE("without a path, or after a failed plan, the robot stands still") {
+  PathTracker tracker(TrackerParameters{});
+  CHECK(tracker.update(0, 0, 0).state == TrackingState::kIdle);
+  CHECK(tracker.update(0, 0, 0).twist.vx_m_per_s == 0.0);
+  tracker.set_no_path();
+  CHECK(tracker.update(0, 0, 0).state == TrackingState::kNoPath);
+}
