@@ -29,6 +29,22 @@ find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 
+# OpenCV's CMake package comes only with libopencv-dev, which pulls ~150 packages (Qt, VTK,
+# MPI). The modules we use have their own -dev packages, so they are found one by one.
+function(omniflow_find_opencv)
+  find_path(OMNIFLOW_OPENCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
+  foreach(module ${ARGN})
+    if(NOT TARGET omniflow::opencv_${module})
+      find_library(OMNIFLOW_OPENCV_${module} opencv_${module} REQUIRED)
+      add_library(omniflow::opencv_${module} UNKNOWN IMPORTED GLOBAL)
+      set_target_properties(omniflow::opencv_${module} PROPERTIES
+        IMPORTED_LOCATION ${OMNIFLOW_OPENCV_${module}}
+        INTERFACE_SYSTEM_INCLUDE_DIRECTORIES ${OMNIFLOW_OPENCV_INCLUDE_DIR}
+        INTERFACE_INCLUDE_DIRECTORIES ${OMNIFLOW_OPENCV_INCLUDE_DIR})
+    endif()
+  endforeach()
+endfunction()
+
 # Where the framework looks for plugins when nothing else is said (see docs/plugins.md).
 set(OMNIFLOW_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/lib/omniflow/plugins)
 set(OMNIFLOW_PLUGIN_INSTALL_DIR ${CMAKE_INSTALL_FULL_LIBDIR}/omniflow/plugins)
