@@ -1,0 +1,289 @@
+// The mission node: sends goals one after another, follows the tracker's progress, and at the
+// end reports goals reached, time taken and eq. 11 RMSE, and draws the run (README.md).
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "mission_report.hpp"
+#include "omniflow/plugin.hpp"
+
+namespace {
+
+using omniflow::ParamType;
+using omniflow::PortDirection;
+using omniflow::TrackingState;
+namespace mission = omniflow::mission;
+
+constexpr omniflow::ParamDecl kParams[] = {
+    {"goals", ParamType::kPath, "", nullptr, 0, 0, nullptr,
+     "YAML goal list: goals: [{name, x_m, z_m, theta_rad}]"},
+    {"goal_timeout_s", ParamType::kDouble, "s", "300.0", 0.1, 1e9, nullptr,
+     "A goal not reached within this long is given up"},
+    {"max_replans", ParamType::kInt, "", "10", 0, 1e6, nullptr,
+     "Re-plans allowed per goal before it is given up"},
+    {"report_png", ParamType::kString, "", "", 0, 0, nullptr,
+     "Picture of the run written at the end ('' for none); relative to the working directory"},
+    {"max_trace_points", ParamType::kInt, "", "200000", 1, 1e8, nullptr,
+     "Trajectory samples kept for the picture (reserved up front; the report says if cut)"},
+};
+
+constexpr omniflow::PortDecl kPorts[] = {
+    {"status", PortDirection::kInput, omniflow::TrackingStatus::kTypeName, true,
+     "Tracker progress"},
+    {"estimate", PortDirection::kInput, omniflow::PlanarPose::kTypeName, true,
+     "Estimated pose, world frame"},
+    {"true_pose", PortDirection::kInput, omniflow::PlanarPose::kTypeName, false,
+     "Ground truth (simulation or motion capture), for eq. 11"},
+    {"path", PortDirection::kInput, omniflow::Path::kTypeName, false, "Plans, for eq. 11"},
+    {"grid", PortDirection::kInput, omniflow::OccupancyGrid::kTypeName, false,
+     "Map, for the picture"},
+    {"collisions", PortDirection::kInput, omniflow::Scalar::kTypeName, false,
+     "Collision count from the simulator"},
+    {"goal", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
+     "Current goal, world frame; header.sequence numbers each request"},
+};
+
+enum class Outcome { kPending, kReached, kUnreachable, kTimedOut, kTooManyReplans };
+
+std::string_view to_string(Outcome outcome) {
+  switch (outcome) {
+    case Outcome::kPending:
+      return "not attempted";
+    case Outcome::kReached:
+      return "reached";
+    case Outcome::kUnreachable:
+      return "no path";
+    case Outcome::kTimedOut:
+      return "timed out";
+    case Outcome::kTooManyReplans:
+      return "too many re-plans";
+  }
+  return "?";
+}
+
+class Mission final : public omniflow::Node {
+ public:
+  omniflow::Status configure(omniflow::ConfigureContext& context) override {
+    const auto& p = context.params();
+    try {
+      goals_ = mission::load_goals(p.get_path("goals"));
+    } catch (const std::runtime_error& e) {
+      return omniflow::Status::error(e.what());
+    }
+    results_.assign(goals_.size(), {});
+    timeout_ns_ = static_cast<std::int64_t>(p.get_double("goal_timeout_s") * 1e9);
+    max_replans_ = static_cast<std::uint32_t>(p.get_int("max_replans"));
+    report_png_ = p.get_string("report_png");
+    const auto capacity = static_cast<std::size_t>(p.get_int("max_trace_points"));
+    truth_.reserve(capacity);
+    estimate_.reserve(capacity);
+    planned_.reserve(capacity);
+    path_.reserve(65536);
+    collision_points_.reserve(1024);
+    status_in_ = context.input<omniflow::TrackingStatus>("status");
+    estimate_in_ = context.input<omniflow::PlanarPose>("estimate");
+    truth_in_ = context.input<omniflow::PlanarPose>("true_pose");
+    path_in_ = context.input<omniflow::Path>("path");
+    grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
+    collisions_in_ = context.input<omniflow::Scalar>("collisions");
+    goal_out_ = context.output<omniflow::PlanarPose>("goal");
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status tick(const omniflow::TickContext& context) override {
+    now_ns_ = context.time_ns;
+    if (grid_in_.fresh()) grid_ = *grid_in_.get();  // a new map: the one copy, for the picture
+    const omniflow::PlanarPose* estimate = estimate_in_.get();
+    if (estimate == nullptr) return omniflow::Status::ok();  // wait for localisation
+    if (path_in_.fresh()) take_path(*path_in_.get());
+    record(*estimate);
+    if (current_ == goals_.size()) return omniflow::Status::ok();
+    if (!requested_) {
+      request(context, /*replan=*/false);
+      return omniflow::Status::ok();
+    }
+    Result& result = results_[current_];
+    const omniflow::TrackingStatus* status = status_in_.get();
+    if (status != nullptr && status->path_sequence == request_sequence_ && path_answered_) {
+      if (status->state == TrackingState::kGoalReached) return finish_goal(Outcome::kReached);
+      if (status->state == TrackingState::kNoPath) return finish_goal(Outcome::kUnreachable);
+      if (status->replan_requests > replans_seen_) {
+        replans_seen_ = status->replan_requests;
+        if (++result.replans > max_replans_) return finish_goal(Outcome::kTooManyReplans);
+        request(context, /*replan=*/true);
+        return omniflow::Status::ok();
+      }
+    }
+    if (now_ns_ - result.started_ns > timeout_ns_) return finish_goal(Outcome::kTimedOut);
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status stop() override {
+    print_report();
+    if (!report_png_.empty()) {
+      try {
+        mission::write_picture(report_png_, {&grid_, planned_, truth_, estimate_, goals_,
+                                             collision_points_});
+        fmt::print("  picture: {}\n", report_png_);
+      } catch (const std::runtime_error& e) {
+        return omniflow::Status::error(fmt::format("report picture: {}", e.what()));
+      }
+    }
+    return omniflow::Status::ok();
+  }
+
+ private:
+  struct Result {
+    Outcome outcome = Outcome::kPending;
+    std::int64_t started_ns = 0;
+    std::int64_t ended_ns = 0;
+    std::uint32_t replans = 0;
+  };
+
+  void request(const omniflow::TickContext& context, bool replan) {
+    if (!replan) results_[current_].started_ns = now_ns_;
+    requested_ = true;
+    path_answered_ = false;
+    ++request_sequence_;
+    const mission::Goal& goal = goals_[current_];
+    omniflow::PlanarPose& out = goal_out_.write();
+    out.header = {context.time_ns, request_sequence_, omniflow::Frame::kWorld};
+    out.x_m = goal.x_m;
+    out.z_m = goal.z_m;
+    out.theta_rad = goal.theta_rad;
+  }
+
+  omniflow::Status finish_goal(Outcome outcome) {
+    Result& result = results_[current_];
+    result.outcome = outcome;
+    result.ended_ns = now_ns_;
+    ++current_;
+    requested_ = false;
+    if (current_ < goals_.size()) return omniflow::Status::ok();
+    std::size_t reached = 0;
+    for (const Result& r : results_)
+      reached += r.outcome == Outcome::kReached ? 1 : 0;
+    return omniflow::Status::finished(
+        fmt::format("mission over, {} of {} goals reached", reached, goals_.size()));
+  }
+
+  void take_path(const omniflow::Path& path) {
+    if (path.header.sequence != request_sequence_) return;  // an answer to an older request
+    path_answered_ = true;
+    path_.clear();
+    if (path.status != omniflow::PathStatus::kValid) return;
+    path_.assign(path.waypoints.begin(), path.waypoints.end());
+    for (const auto& w : path.waypoints)
+      keep(planned_, {w.x_m, w.z_m});
+    keep(planned_, {NAN, NAN});
+  }
+
+  void record(const omniflow::PlanarPose& estimate) {
+    const omniflow::TrackingStatus* status = status_in_.get();
+    const omniflow::PlanarPose* truth = truth_in_.get();
+    keep(estimate_, {estimate.x_m, estimate.z_m});
+    if (truth != nullptr) keep(truth_, {truth->x_m, truth->z_m});
+    if (collisions_in_.fresh() && truth != nullptr) {
+      if (collision_points_.size() < collision_points_.capacity()) {
+        collision_points_.push_back({truth->x_m, truth->z_m});
+      }
+      collisions_ = static_cast<std::uint64_t>(collisions_in_.get()->value);
+    }
+    // Eq. 11 counts the samples where the robot follows the current plan.
+    const bool tracking = status != nullptr && status->path_sequence == request_sequence_ &&
+                          (status->state == TrackingState::kTranslating ||
+                           status->state == TrackingState::kRotating);
+    if (!tracking || truth == nullptr || path_.empty()) return;
+    const mission::Point actual{truth->x_m, truth->z_m};
+    const std::size_t i = status->waypoint_index;
+    // The segments around the tracker's target: the nearest point of a path that doubles back
+    // on itself is taken from where the robot is, not from another pass.
+    const mission::Point desired =
+        mission::nearest_on_path(path_, i >= 2 ? i - 2 : 0, i + 2, actual);
+    tracking_error_.add(actual, desired);
+    const double dx = truth->x_m - estimate.x_m, dz = truth->z_m - estimate.z_m;
+    estimation_sum_ += dx * dx + dz * dz;
+  }
+
+  void keep(std::vector<mission::Point>& trace, mission::Point p) {
+    if (trace.size() < trace.capacity()) {
+      trace.push_back(p);
+    } else {
+      trace_cut_ = true;
+    }
+  }
+
+  void print_report() const {
+    std::size_t reached = 0;
+    for (const Result& r : results_)
+      reached += r.outcome == Outcome::kReached ? 1 : 0;
+    fmt::print("mission: {} of {} goals reached, {:.1f} s of logical time\n", reached,
+               goals_.size(), static_cast<double>(now_ns_) * 1e-9);
+    for (std::size_t k = 0; k < goals_.size(); ++k) {
+      const Result& r = results_[k];
+      const mission::Goal& g = goals_[k];
+      if (r.outcome == Outcome::kPending) {
+        fmt::print("  {}. {} ({:.2f}, {:.2f}): not attempted\n", k + 1, g.name, g.x_m, g.z_m);
+        continue;
+      }
+      fmt::print("  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s)\n",
+                 k + 1, g.name, g.x_m, g.z_m, to_string(r.outcome),
+                 static_cast<double>(r.ended_ns - r.started_ns) * 1e-9,
+                 static_cast<double>(r.ended_ns) * 1e-9, r.replans);
+    }
+    const std::size_t n = tracking_error_.samples();
+    if (n > 0) {
+      fmt::print("  tracking, eq. 11 (true position against the planned path, {} samples):\n", n);
+      fmt::print("    RMSE(x) = {:.4f} m, RMSE(z) = {:.4f} m, RMSE(track) = {:.4f} m\n",
+                 tracking_error_.rmse_x(), tracking_error_.rmse_z(), tracking_error_.rmse_track());
+      fmt::print("  estimation: RMSE of the estimated against the true position = {:.4f} m\n",
+                 std::sqrt(estimation_sum_ / static_cast<double>(n)));
+    } else {
+      fmt::print("  tracking: no samples (no true_pose connected, or no plan was followed)\n");
+    }
+    fmt::print("  collisions: {}\n", collisions_);
+    if (trace_cut_) {
+      fmt::print("  note: the picture's traces were cut at max_trace_points = {}\n",
+                 truth_.capacity());
+    }
+  }
+
+  std::vector<mission::Goal> goals_;
+  std::vector<Result> results_;
+  std::size_t current_ = 0;
+  bool requested_ = false;
+  bool path_answered_ = false;
+  std::uint32_t request_sequence_ = 0;
+  std::uint32_t replans_seen_ = 0;
+  std::uint32_t max_replans_ = 10;
+  std::int64_t timeout_ns_ = 0;
+  std::int64_t now_ns_ = 0;
+  std::string report_png_;
+  std::vector<omniflow::Waypoint> path_;
+  std::vector<mission::Point> truth_;
+  std::vector<mission::Point> estimate_;
+  std::vector<mission::Point> planned_;
+  std::vector<mission::Point> collision_points_;
+  bool trace_cut_ = false;
+  std::uint64_t collisions_ = 0;
+  mission::TrackingError tracking_error_;
+  double estimation_sum_ = 0.0;
+  omniflow::OccupancyGrid grid_;
+  omniflow::Input<omniflow::TrackingStatus> status_in_;
+  omniflow::Input<omniflow::PlanarPose> estimate_in_;
+  omniflow::Input<omniflow::PlanarPose> truth_in_;
+  omniflow::Input<omniflow::Path> path_in_;
+  omniflow::Input<omniflow::OccupancyGrid> grid_in_;
+  omniflow::Input<omniflow::Scalar> collisions_in_;
+  omniflow::Output<omniflow::PlanarPose> goal_out_;
+};
+
+}  // namespace
+
+OMNIFLOW_PLUGIN(Mission, "mission", "0.1.0",
+                "Drives a goal list through the planner and tracker; reports eq. 11 RMSE and a "
+                "picture",
+                kParams, kPorts)
