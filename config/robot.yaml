@@ -5,6 +5,13 @@ robot:
 wheel:
   radius_m: 0.05           # r: omni-wheel radius
   count: 3
+  first_angle_rad: 1.0471975511965976  # alpha_1 = pi/3; wheels at 60, 180, 300 degrees from x_R
+  max_speed_rad_per_s: 20.0            # motor limit after the gearbox
 body:
   center_to_wheel_m: 0.20  # L: distance from the robot centre to each wheel contact point
   footprint_radius_m: 0.30 # radius of the circle that contains the whole body
+planning:
+  # Cells closer than this to an obstacle are blocked for the planner: the footprint (0.30 m)
+  # plus half a cell's diagonal (0.07 m at 0.1 m cells, since paths run through cell centres)
+  # plus a few centimetres for tracking error.
+  inflation_radius_m: 0.40

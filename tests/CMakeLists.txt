@@ -26,6 +26,11 @@ omniflow_framework_test(test_determinism)
 omniflow_framework_test(test_cli)
 omniflow_framework_test(test_histogram)
 omniflow_framework_test(test_omni_kinematics)
+# The default graph end to end; it needs the navigation plugins built.
+omniflow_framework_test(test_warehouse_sim)
+target_link_libraries(test_warehouse_sim PRIVATE omniflow::opencv_core omniflow::opencv_imgcodecs)
+add_dependencies(test_warehouse_sim omniflow_map_server omniflow_mission omniflow_planner
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter)
 add_dependencies(test_plugin_loading
   omniflow_broken_bad_abi omniflow_broken_no_entry omniflow_broken_unresolved_symbol
   omniflow_broken_missing_dependency omniflow_broken_bad_port_type omniflow_broken_twin_a

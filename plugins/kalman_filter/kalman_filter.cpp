@@ -16,22 +16,23 @@ using omniflow::PortDirection;
 using omniflow::estimation::PlanarKalmanFilter;
 
 constexpr omniflow::ParamDecl kParams[] = {
-    {"k1", ParamType::kDouble, "m^2/s^4", "0.25", 0.0, 1e6, nullptr, "Eq. 9: variance of x''"},
-    {"k2", ParamType::kDouble, "m^2/s^4", "0.25", 0.0, 1e6, nullptr, "Eq. 9: variance of z''"},
-    {"k3", ParamType::kDouble, "rad^2/s^4", "0.01", 0.0, 1e6, nullptr,
-     "Eq. 9: variance of theta'' (0.1^2 in the paper's Fig. 11)"},
+    {"k1", ParamType::kDouble, "m^2/s^4", "1.0", 0.0, 1e6, nullptr, "Eq. 9: variance of x''"},
+    {"k2", ParamType::kDouble, "m^2/s^4", "1.0", 0.0, 1e6, nullptr, "Eq. 9: variance of z''"},
+    {"k3", ParamType::kDouble, "rad^2/s^4", "4.0", 0.0, 1e6, nullptr,
+     "Eq. 9: variance of theta'' (the paper's Fig. 11 uses 0.1^2)"},
     {"pose_stddev_m", ParamType::kDouble, "m", "0.01", 1e-9, 100.0, nullptr,
      "Eq. 10: standard deviation of the visual x and z"},
     {"pose_stddev_rad", ParamType::kDouble, "rad", "0.01", 1e-9, 10.0, nullptr,
      "Eq. 10: standard deviation of the visual theta"},
-    {"wheel_speed_stddev_rad_per_s", ParamType::kDouble, "rad/s", "0.1", 1e-9, 100.0, nullptr,
-     "Noise of each encoder wheel speed, slip included; carried through eq. 6"},
+    {"wheel_speed_stddev_rad_per_s", ParamType::kDouble, "rad/s", "1.0", 1e-9, 100.0, nullptr,
+     "White-noise equivalent of each encoder speed's error at the update rate, slip "
+     "included; carried through eq. 6"},
     {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
     {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
     {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0,
      nullptr, "alpha_1 of eq. 6"},
     {"nis_gate_probability", ParamType::kDouble, "", "0.999", 0.5, 1.0, nullptr,
-     "Measurements whose NIS exceeds this chi-square(3) quantile are rejected (1 disables)"},
+     "Visual poses whose NIS exceeds this chi-square(3) quantile are rejected (1 disables)"},
     {"reinitialise_after_rejections", ParamType::kInt, "", "30", 1, 1e9, nullptr,
      "After this many visual poses in a row fail the gate, the filter restarts from the next"},
     {"initial_speed_stddev_m_per_s", ParamType::kDouble, "m/s", "0.1", 1e-9, 100.0, nullptr,
@@ -156,7 +157,10 @@ class KalmanFilterNode final : public omniflow::Node {
     const PlanarKalmanFilter::Matrix3 covariance =
         rotation * body_velocity_covariance_ * rotation.transpose();
     ++wheel_updates_;
-    filter_->update_velocity({world.x, world.z, body.omega_rad_per_s}, covariance);
+    // Not gated: the encoders are the sensor that sees a real change of speed first, so a
+    // gate would reject exactly the accelerations the constant-velocity model did not expect.
+    filter_->update_velocity({world.x, world.z, body.omega_rad_per_s}, covariance,
+                             /*gated=*/false);
   }
 
   void publish(const omniflow::TickContext& context) {

@@ -53,19 +53,21 @@ PlanarKalmanFilter::Update PlanarKalmanFilter::update_pose(const Vector3& x_z_th
                                                            const Matrix3& covariance) {
   Vector3 innovation(x_z_theta[0] - state_[kX], x_z_theta[1] - state_[kZ],
                      wrap_angle(x_z_theta[2] - state_[kTheta]));
-  return update({kX, kZ, kTheta}, innovation, covariance);
+  return update({kX, kZ, kTheta}, innovation, covariance, true);
 }
 
 PlanarKalmanFilter::Update PlanarKalmanFilter::update_velocity(const Vector3& vx_vz_omega,
-                                                               const Matrix3& covariance) {
+                                                               const Matrix3& covariance,
+                                                               bool gated) {
   Vector3 innovation(vx_vz_omega[0] - state_[kVx], vx_vz_omega[1] - state_[kVz],
                      vx_vz_omega[2] - state_[kOmega]);
-  return update({kVx, kVz, kOmega}, innovation, covariance);
+  return update({kVx, kVz, kOmega}, innovation, covariance, gated);
 }
 
 PlanarKalmanFilter::Update PlanarKalmanFilter::update(const std::array<int, 3>& rows,
                                                       const Vector3& innovation,
-                                                      const Matrix3& measurement_covariance) {
+                                                      const Matrix3& measurement_covariance,
+                                                      bool gated) {
   // H is a row selection, so H P = P's rows and H P H^T = P's rows and columns.
   Eigen::Matrix<double, 3, 6> hp;
   for (int i = 0; i < 3; ++i)
@@ -78,7 +80,7 @@ PlanarKalmanFilter::Update PlanarKalmanFilter::update(const std::array<int, 3>& 
   s += measurement_covariance;
   const Eigen::LDLT<Matrix3> s_factor(s);
   last_nis_ = innovation.dot(s_factor.solve(innovation));
-  if (!(last_nis_ <= nis_gate_)) {
+  if (gated && !(last_nis_ <= nis_gate_)) {
     ++rejected_;
     return Update::kRejected;
   }

@@ -41,9 +41,9 @@ class PlanarKalmanFilter final {
   static constexpr int kX = 0, kVx = 1, kZ = 2, kVz = 3, kTheta = 4, kOmega = 5;
 
   struct ProcessNoise {
-    double k1_m2_per_s4 = 0.25;    ///< var(x'')
-    double k2_m2_per_s4 = 0.25;    ///< var(z'')
-    double k3_rad2_per_s4 = 0.01;  ///< var(theta''): 0.1^2, as in the paper's Fig. 11
+    double k1_m2_per_s4 = 1.0;    ///< var(x'')
+    double k2_m2_per_s4 = 1.0;    ///< var(z'')
+    double k3_rad2_per_s4 = 4.0;  ///< var(theta''); the paper's Fig. 11 uses 0.1^2
   };
 
   enum class Update : std::uint8_t { kAccepted, kRejected };
@@ -55,8 +55,9 @@ class PlanarKalmanFilter final {
   void predict(double dt_s);
   /// Lines 3-5 with H = rows (x, z, theta). `covariance` is Q of eq. 10.
   Update update_pose(const Vector3& x_z_theta, const Matrix3& covariance);
-  /// Lines 3-5 with H = rows (x', z', theta'), world frame.
-  Update update_velocity(const Vector3& vx_vz_omega, const Matrix3& covariance);
+  /// Lines 3-5 with H = rows (x', z', theta'), world frame. `gated` false skips the NIS test.
+  Update update_velocity(const Vector3& vx_vz_omega, const Matrix3& covariance,
+                         bool gated = true);
 
   const State& state() const { return state_; }
   const Covariance& covariance() const { return covariance_; }
@@ -66,7 +67,7 @@ class PlanarKalmanFilter final {
 
  private:
   Update update(const std::array<int, 3>& rows, const Vector3& innovation,
-                const Matrix3& measurement_covariance);
+                const Matrix3& measurement_covariance, bool gated);
 
   ProcessNoise noise_;
   double nis_gate_;

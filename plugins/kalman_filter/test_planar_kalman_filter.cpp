@@ -22,7 +22,9 @@ using Matrix3 = PlanarKalmanFilter::Matrix3;
 using Vector3 = PlanarKalmanFilter::Vector3;
 
 constexpr double kDt = 0.001;
-const PlanarKalmanFilter::ProcessNoise kNoise{0.25, 0.25, 0.01};
+const PlanarKalmanFilter::ProcessNoise kNoise{1.0, 1.0, 4.0};
+/// Fig. 11's process noise: theta'' ~ N(0, 0.1^2).
+const PlanarKalmanFilter::ProcessNoise kPaperNoise{1.0, 1.0, 0.01};
 
 /// Truth that obeys eq. 8 and 9 exactly: white acceleration held over each step.
 class Truth {
@@ -133,8 +135,8 @@ TEST_CASE("over 50 seeded runs the mean NEES stays inside the 95 percent chi-squ
 }
 
 TEST_CASE("Fig. 11: a step of theta' to -0.1 rad/s converges in about 0.3 s") {
-  // The node's defaults: theta'' ~ N(0, 0.1^2) (k3 = 0.01), encoder noise 0.1 rad/s per wheel
-  // carried through eq. 6, visual theta noise 0.01 rad at 60 Hz.
+  // theta'' ~ N(0, 0.1^2) (k3 = 0.01) as in the figure, slip-free encoders with 0.1 rad/s
+  // noise per wheel carried through eq. 6, and visual theta noise 0.01 rad at 60 Hz.
   const omniflow::OmniKinematics kinematics(0.05, 0.20);
   double omega_variance = 0.0;
   for (int w = 0; w < 3; ++w)
@@ -146,7 +148,7 @@ TEST_CASE("Fig. 11: a step of theta' to -0.1 rad/s converges in about 0.3 s") {
   double mean_final_error = 0.0;
   for (int seed = 0; seed < kSeeds; ++seed) {
     Truth truth(State::Zero(), 500 + static_cast<std::uint64_t>(seed));
-    PlanarKalmanFilter filter(kNoise, std::numeric_limits<double>::infinity());
+    PlanarKalmanFilter filter(kPaperNoise, std::numeric_limits<double>::infinity());
     Covariance prior = Covariance::Identity() * 1e-2;
     filter.reset(State::Zero(), prior);
     double time_to_90 = NAN;

@@ -1,5 +1,7 @@
 // The omni_controller node: path + estimated pose in, wheel commands and tracking status out
 // (README.md).
+#include <algorithm>
+#include <cmath>
 #include <optional>
 
 #include "omniflow/omni_kinematics.hpp"
@@ -26,6 +28,10 @@ constexpr omniflow::ParamDecl kParams[] = {
      "Before a stop the speed is at most distance / this"},
     {"max_deviation_m", ParamType::kDouble, "m", "0.3", 0.0, 100.0, nullptr,
      "Further than this from the path segment: ask for a new plan"},
+    {"max_acceleration_m_per_s2", ParamType::kDouble, "m/s^2", "1.0", 1e-3, 1e3, nullptr,
+     "Limit on the change of the commanded velocity (slew rate)"},
+    {"max_angular_acceleration_rad_per_s2", ParamType::kDouble, "rad/s^2", "4.0", 1e-3, 1e4,
+     nullptr, "Limit on the change of the commanded turn rate"},
     {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
     {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
     {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0,
@@ -52,6 +58,12 @@ class OmniController final : public omniflow::Node {
  public:
   omniflow::Status configure(omniflow::ConfigureContext& context) override {
     const auto& p = context.params();
+    if (context.period_ns() <= 0) {
+      return omniflow::Status::error("omni_controller runs at a fixed rate: give it rate_hz");
+    }
+    dt_s_ = static_cast<double>(context.period_ns()) * 1e-9;
+    max_speed_step_ = p.get_double("max_acceleration_m_per_s2") * dt_s_;
+    max_rate_step_ = p.get_double("max_angular_acceleration_rad_per_s2") * dt_s_;
     omniflow::control::TrackerParameters tracker;
     tracker.speed_m_per_s = p.get_double("speed_m_per_s");
     tracker.heading_gain_per_s = p.get_double("heading_gain_per_s");
@@ -91,6 +103,7 @@ class OmniController final : public omniflow::Node {
     omniflow::control::TrackerCommand command;
     if (pose != nullptr) command = tracker.update(pose->x_m, pose->z_m, pose->theta_rad);
     command.state = tracker.state();
+    limit_acceleration(command.twist);
 
     omniflow::WheelVector wheels = kinematics_->wheel_speeds(command.twist);
     // One factor for all three wheels keeps the direction of motion (and turn) as planned.
@@ -113,13 +126,33 @@ class OmniController final : public omniflow::Node {
     status.replan_requests = tracker.replan_requests();
     status.distance_to_target_m = command.distance_to_target_m;
     status.cross_track_error_m = command.cross_track_error_m;
+    previous_ = applied;
     return omniflow::Status::ok();
   }
 
  private:
+  /// Slew-rate limit toward the tracker's wish: a loaded base cannot jump in speed, and the
+  /// filter's constant-velocity model (eq. 8) stays true to the motion.
+  void limit_acceleration(omniflow::BodyTwist& wanted) const {
+    const double dvx = wanted.vx_m_per_s - previous_.vx_m_per_s;
+    const double dvz = wanted.vz_m_per_s - previous_.vz_m_per_s;
+    const double step = std::hypot(dvx, dvz);
+    if (step > max_speed_step_) {
+      wanted.vx_m_per_s = previous_.vx_m_per_s + dvx * max_speed_step_ / step;
+      wanted.vz_m_per_s = previous_.vz_m_per_s + dvz * max_speed_step_ / step;
+    }
+    wanted.omega_rad_per_s =
+        std::clamp(wanted.omega_rad_per_s, previous_.omega_rad_per_s - max_rate_step_,
+                   previous_.omega_rad_per_s + max_rate_step_);
+  }
+
   std::optional<omniflow::control::PathTracker> tracker_;
   std::optional<omniflow::OmniKinematics> kinematics_;
   double max_wheel_speed_ = 20.0;
+  double dt_s_ = 0.01;
+  double max_speed_step_ = 0.0;
+  double max_rate_step_ = 0.0;
+  omniflow::BodyTwist previous_;
   std::uint32_t path_sequence_ = 0;
   omniflow::Input<omniflow::Path> path_in_;
   omniflow::Input<omniflow::PlanarPose> pose_in_;

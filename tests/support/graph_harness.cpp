@@ -40,10 +40,9 @@ struct Loaded {
   std::string diagnostics;
 };
 
-Loaded load(const std::string& yaml, const std::vector<std::string>& overrides) {
+Loaded load_file(const std::filesystem::path& file, const std::vector<std::string>& overrides) {
   Diagnostics diagnostics;
   Loaded loaded;
-  const auto file = write_graph(yaml);
   auto spec = parse_graph_file(file, diagnostics);
   if (spec) {
     for (const auto& assignment : overrides)
@@ -59,6 +58,10 @@ Loaded load(const std::string& yaml, const std::vector<std::string>& overrides) 
   }
   loaded.diagnostics = text.str();
   return loaded;
+}
+
+Loaded load(const std::string& yaml, const std::vector<std::string>& overrides) {
+  return load_file(write_graph(yaml), overrides);
 }
 
 class Capture final : public MessageObserver {
@@ -100,9 +103,9 @@ class Capture final : public MessageObserver {
 };
 }  // namespace
 
-RunOutcome run_graph(const std::string& yaml, const std::vector<std::string>& overrides) {
+namespace {
+RunOutcome run_loaded(Loaded loaded) {
   RunOutcome outcome;
-  Loaded loaded = load(yaml, overrides);
   if (!loaded.graph) {
     outcome.error = loaded.diagnostics.empty() ? "graph did not load" : loaded.diagnostics;
     return outcome;
@@ -124,6 +127,24 @@ RunOutcome run_graph(const std::string& yaml, const std::vector<std::string>& ov
   capture.finish();
   return outcome;
 }
+}  // namespace
+
+RunOutcome run_graph(const std::string& yaml, const std::vector<std::string>& overrides) {
+  return run_loaded(load(yaml, overrides));
+}
+
+RunOutcome run_graph_file(const std::filesystem::path& file,
+                          const std::vector<std::string>& overrides) {
+  return run_loaded(load_file(file, overrides));
+}
+
+std::optional<ResolvedGraph> resolve_file(const std::filesystem::path& file, std::string& errors,
+                                          const std::vector<std::string>& overrides) {
+  Loaded loaded = load_file(file, overrides);
+  errors = loaded.diagnostics;
+  return std::move(loaded.graph);
+}
+
 
 std::optional<ResolvedGraph> resolve(const std::string& yaml, std::string& errors,
                                      const std::vector<std::string>& overrides) {

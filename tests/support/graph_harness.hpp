@@ -48,6 +48,12 @@ struct RunOutcome {
 /// Loads (with the fixture plugins on the path), configures, starts, runs to the end, stops.
 RunOutcome run_graph(const std::string& yaml, const std::vector<std::string>& overrides = {});
 
+/// The same for a graph file on disk (relative paths in it resolve from its directory).
+RunOutcome run_graph_file(const std::filesystem::path& file,
+                          const std::vector<std::string>& overrides = {});
+std::optional<ResolvedGraph> resolve_file(const std::filesystem::path& file, std::string& errors,
+                                          const std::vector<std::string>& overrides = {});
+
 /// Loads and resolves only; returns all diagnostics, one per line, as `omniflow check` prints.
 std::string check_graph(const std::string& yaml, const std::vector<std::string>& overrides = {});
 

@@ -1,0 +1,93 @@
+# The default graph: a simulated TOMR drives through the known warehouse map to a list of goals.
+# The planner, tracker and filter are the paper's; the simulator stands in for the robot and
+# for visual odometry (its pose sensor is labelled SIMULATED) until VO and the drives land.
+#
+# Run:   build/bin/omniflow run graphs/warehouse_sim.yaml        (report + warehouse_sim.png)
+# Check: build/bin/omniflow check graphs/warehouse_sim.yaml
+# Draw:  build/bin/omniflow graph graphs/warehouse_sim.yaml --dot | dot -Tpng -o graph.png
+omniflow: 1
+description: Simulated TOMR in a warehouse - planner, Fig. 4 tracking, Kalman filter, simulator.
+
+scheduler:
+  mode: simulated        # as fast as possible, deterministic
+  base_rate_hz: 1000     # the encoder and filter rate
+  duration_s: 900        # an upper bound: the mission ends the run when its goals are done
+  seed: 7
+  threads: 2             # control loop + a worker for the planner
+
+nodes:
+  - name: map
+    plugin: map_server
+    rate_hz: 1
+    deadline_s: 0
+    params: {map: ../config/maps/warehouse.yaml}
+
+  - name: mission
+    plugin: mission
+    rate_hz: 100
+    deadline_s: 0
+    params:
+      goals: ../config/missions/warehouse_tour.yaml
+      report_png: warehouse_sim.png
+
+  # Plans on a worker; the path becomes visible 50 ms after the goal, whatever the machine.
+  - name: planner
+    plugin: planner
+    trigger: goal
+    deadline_s: 0.05
+    group: planning
+    params:
+      algorithm: jps
+      inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
+
+  - name: controller
+    plugin: omni_controller
+    rate_hz: 100
+    deadline_s: 0
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
+
+  - name: robot
+    plugin: robot_sim
+    rate_hz: 1000
+    deadline_s: 0
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
+      footprint_radius_m: {file: ../config/robot.yaml, key: body.footprint_radius_m}
+      start_x_m: 2.0
+      start_z_m: 1.5
+      start_theta_rad: 0.0
+
+  - name: filter
+    plugin: kalman_filter
+    rate_hz: 1000
+    deadline_s: 0
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+
+connections:
+  - map.grid -> planner.grid
+  - map.grid -> controller.grid
+  - map.grid -> robot.grid
+  - map.grid -> mission.grid
+  - mission.goal -> planner.goal
+  - filter.estimate -> planner.pose
+  - planner.path -> controller.path
+  - planner.path -> mission.path
+  - filter.estimate -> controller.pose
+  # The motors act on the command of the previous instant: one base period of actuation delay.
+  - {from: controller.command, to: robot.command, delay: true}
+  - robot.wheel_speeds -> filter.wheel_speeds
+  - robot.pose_sensor -> filter.pose
+  - robot.true_pose -> mission.true_pose
+  - robot.collisions -> mission.collisions
+  - filter.estimate -> mission.estimate
+  - {from: controller.status, to: mission.status, delay: true}

@@ -1,0 +1,101 @@
+// The default graph end to end: the simulated TOMR reaches every goal of the warehouse tour
+// without touching a rack, tracks the plan within the 2 cm, writes its picture, and
+// repeats bit for bit at any thread count. The figures are recomputed here from the streams,
+// independently of the mission node's own report.
+#include <cmath>
+#include <limits>
+
+#include <catch2/catch.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "graph_harness.hpp"
+
+namespace {
+const std::filesystem::path kGraph =
+    std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml";
+
+double distance_to_segment(const omniflow::Waypoint& a, const omniflow::Waypoint& b, double x,
+                           double z) {
+  const double dx = b.x_m - a.x_m, dz = b.z_m - a.z_m;
+  const double length_squared = dx * dx + dz * dz;
+  const double t = length_squared > 0
+                       ? std::clamp(((x - a.x_m) * dx + (z - a.z_m) * dz) / length_squared, 0.0, 1.0)
+                       : 0.0;
+  return std::hypot(x - a.x_m - t * dx, z - a.z_m - t * dz);
+}
+}  // namespace
+
+TEST_CASE("the warehouse tour: every goal reached, no collision, RMSE(track) under 2 cm") {
+  const auto picture = omniflow::testing::make_temp_dir("warehouse") / "run.png";
+  const auto outcome =
+      omniflow::testing::run_graph_file(kGraph, {"mission.report_png=" + picture.string()});
+  REQUIRE(outcome.error.empty());
+  CHECK(outcome.reason == omniflow::StopReason::kFinished);
+  CHECK_THAT(outcome.scheduler->finished_by(), Catch::Contains("4 of 4 goals reached"));
+  CHECK(outcome.scalars.count("robot.collisions") == 0);
+
+  // Every goal was visited: the true trajectory passes within 5 cm of it.
+  const auto& truth = outcome.poses.at("robot.true_pose");
+  for (auto [x, z] : {std::pair{10.0, 5.25}, {19.0, 12.25}, {27.0, 17.0}, {2.0, 1.5}}) {
+    double closest = std::numeric_limits<double>::infinity();
+    for (const auto& p : truth)
+      closest = std::min(closest, std::hypot(p.x_m - x, p.z_m - z));
+    INFO("goal (" << x << ", " << z << ")");
+    CHECK(closest < 0.05);
+  }
+
+  // Eq. 11 against the whole plan in force, sampled at the tracker's 100 Hz while it tracks.
+  const auto& paths = outcome.paths.at("planner.path");
+  const auto& status = outcome.tracking.at("controller.status");
+  double sum = 0.0;
+  std::size_t samples = 0;
+  std::size_t plan = 0;
+  for (const auto& s : status) {
+    while (plan + 1 < paths.size() && paths[plan + 1].header.stamp_ns + 50'000'000 <= s.header.stamp_ns)
+      ++plan;
+    if (s.state != omniflow::TrackingState::kTranslating &&
+        s.state != omniflow::TrackingState::kRotating)
+      continue;
+    const auto& p = truth[static_cast<std::size_t>(s.header.stamp_ns / 1'000'000)];
+    REQUIRE(p.header.stamp_ns == s.header.stamp_ns);
+    const auto& w = paths[plan].waypoints;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (std::size_t k = 0; k + 1 < w.size(); ++k)
+      nearest = std::min(nearest, distance_to_segment(w[k], w[k + 1], p.x_m, p.z_m));
+    sum += nearest * nearest;
+    ++samples;
+  }
+  REQUIRE(samples > 10000);
+  const double rmse_track = std::sqrt(sum / static_cast<double>(samples));
+  INFO("RMSE(track) = " << rmse_track << " m over " << samples << " samples");
+  CHECK(rmse_track < 0.02);
+
+  // The filter agrees with the truth to about the pose sensor's noise and drift.
+  const auto& estimate = outcome.poses.at("filter.estimate");
+  double estimation = 0.0;
+  for (const auto& e : estimate) {
+    const auto& p = truth[static_cast<std::size_t>(e.header.stamp_ns / 1'000'000)];
+    estimation += std::pow(e.x_m - p.x_m, 2) + std::pow(e.z_m - p.z_m, 2);
+  }
+  CHECK(std::sqrt(estimation / static_cast<double>(estimate.size())) < 0.015);
+
+  const cv::Mat image = cv::imread(picture.string());
+  REQUIRE(!image.empty());
+  CHECK(image.cols == 1500);
+  CHECK(image.rows == 1000);
+}
+
+TEST_CASE("the warehouse tour is bit-identical with one thread and with two") {
+  const auto one = omniflow::testing::run_graph_file(
+      kGraph, {"scheduler.threads=1", "mission.report_png=''"});
+  const auto two = omniflow::testing::run_graph_file(
+      kGraph, {"scheduler.threads=2", "mission.report_png=''"});
+  REQUIRE(one.error.empty());
+  REQUIRE(two.error.empty());
+  CHECK(one.scheduler->instants() == two.scheduler->instants());
+  for (const auto& [channel, digest] : one.digests) {
+    INFO(channel);
+    CHECK(two.digests.at(channel) == digest);
+  }
+  CHECK(one.combined_digest == two.combined_digest);
+}
