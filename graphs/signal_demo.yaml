@@ -1,5 +1,5 @@
-# The default simulated graph until the navigation plugins land: a noisy sensor smoothed on the
-# fast loop, and a camera whose frames a slower vision stand-in analyses on a worker thread.
+# A minimal graph: a noisy sensor smoothed on the fast loop, and a camera whose frames a slower
+# vision stand-in analyses on a worker thread.
 # Run:   build/bin/omniflow run graphs/signal_demo.yaml
 # Check: build/bin/omniflow check graphs/signal_demo.yaml
 # Draw:  build/bin/omniflow graph graphs/signal_demo.yaml --dot | dot -Tpng -o graph.png

@@ -33,7 +33,7 @@ TEST_CASE("version") {
   std::string out;
   CHECK(run_cli("version", out) == 0);
   CHECK_THAT(out, Catch::StartsWith("omniflow 0.1.0 (plugin ABI " +
-                                        std::to_string(omniflow::kPluginAbiVersion) + ")"));
+                                    std::to_string(omniflow::kPluginAbiVersion) + ")"));
 }
 
 TEST_CASE("usage errors exit 2") {

@@ -40,10 +40,18 @@ void operator delete[](void* p, std::size_t) noexcept {
 }
 
 namespace {
+std::uint64_t count_allocations(std::optional<omniflow::ResolvedGraph> graph,
+                                const std::string& errors, int warm_up = 500);
+
 std::uint64_t allocations_in_steady_state(const std::string& yaml, int threads) {
   std::string errors;
   auto graph =
       omniflow::testing::resolve(yaml, errors, {"scheduler.threads=" + std::to_string(threads)});
+  return count_allocations(std::move(graph), errors);
+}
+
+std::uint64_t count_allocations(std::optional<omniflow::ResolvedGraph> graph,
+                                const std::string& errors, int warm_up) {
   INFO(errors);
   REQUIRE(graph);
   omniflow::Scheduler scheduler(std::move(*graph));
@@ -52,7 +60,7 @@ std::uint64_t allocations_in_steady_state(const std::string& yaml, int threads) 
   REQUIRE(scheduler.configure().is_ok());
   REQUIRE(scheduler.start().is_ok());
   // Warm-up: every slot gets written once, so images reach their final capacity.
-  for (int i = 0; i < 500; ++i)
+  for (int i = 0; i < warm_up; ++i)
     REQUIRE(scheduler.step());
   g_allocations = 0;
   g_counting = true;
@@ -93,4 +101,17 @@ TEST_CASE("the counting allocator does see a node that allocates") {
   std::string graph = kGraph;
   graph.replace(graph.find("rate_hz: 100}"), 13, "rate_hz: 100, params: {allocate: true}}");
   CHECK(allocations_in_steady_state(graph, 1) >= 300);
+}
+
+TEST_CASE("the navigation loop allocates nothing while the robot drives a plan") {
+  // After the first plan (50 ms) and before the first goal (about 40 s): the simulator, filter,
+  // controller and mission at 1 kHz / 100 Hz. Plans, maps and goals allocate when they change.
+  for (int threads : {1, 2}) {
+    INFO(threads << " threads");
+    std::string errors;
+    auto graph = omniflow::testing::resolve_file(
+        std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml", errors,
+        {"scheduler.threads=" + std::to_string(threads), "mission.report_png=''"});
+    CHECK(count_allocations(std::move(graph), errors, 1000) == 0);
+  }
 }

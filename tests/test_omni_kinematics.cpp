@@ -48,8 +48,7 @@ TEST_CASE("saturation scales all three wheels together, keeping the direction of
   auto wheels = kinematics.wheel_speeds(wanted);
   const double scale = OmniKinematics::saturate(wheels, 20.0);
   CHECK(scale < 1.0);
-  CHECK(std::max({std::abs(wheels[0]), std::abs(wheels[1]), std::abs(wheels[2])}) ==
-        Approx(20.0));
+  CHECK(std::max({std::abs(wheels[0]), std::abs(wheels[1]), std::abs(wheels[2])}) == Approx(20.0));
   const BodyTwist got = kinematics.twist(wheels);
   CHECK(got.vx_m_per_s / got.vz_m_per_s == Approx(2.0));
   CHECK(got.omega_rad_per_s / got.vx_m_per_s == Approx(0.25));
@@ -64,7 +63,7 @@ TEST_CASE("bad geometry is refused") {
   CHECK_THROWS_WITH(OmniKinematics(0.05, -1.0), Catch::Contains("must be positive"));
 }
 
-TEST_CASE("angles wrap to [-pi, pi) and frames rotate both ways") {
+TEST_CASE("angles wrap to the half-open interval from -pi to pi, and frames rotate both ways") {
   CHECK(omniflow::wrap_angle(std::numbers::pi) == Approx(-std::numbers::pi));
   CHECK(omniflow::wrap_angle(-std::numbers::pi) == Approx(-std::numbers::pi));
   CHECK(omniflow::wrap_angle(3 * std::numbers::pi / 2) == Approx(-std::numbers::pi / 2));

@@ -49,7 +49,8 @@ TEST_CASE("a missing entry point") {
 TEST_CASE("an ABI mismatch") {
   const auto file = broken("bad_abi") / "omniflow_broken_bad_abi.so";
   CHECK_THAT(load_error(file),
-             Catch::Contains(file.string() + ": plugin ABI version 999, this framework expects " + std::to_string(omniflow::kPluginAbiVersion)));
+             Catch::Contains(file.string() + ": plugin ABI version 999, this framework expects " +
+                             std::to_string(omniflow::kPluginAbiVersion)));
 }
 
 TEST_CASE("a port of an unknown message type") {

@@ -171,8 +171,7 @@ nodes:
                                    {"scheduler.threads=" + std::to_string(threads)});
     REQUIRE(outcome.error.empty());
     CHECK(outcome.reason == StopReason::kFinished);
-    CHECK_THAT(outcome.scheduler->finished_by(),
-               Catch::Equals("node 'done': finished on request"));
+    CHECK_THAT(outcome.scheduler->finished_by(), Catch::Equals("node 'done': finished on request"));
     // Release 4 happens at 40 ms and commits at its deadline, 50 ms; the synchronous node
     // released at 50 ms still runs in that instant.
     CHECK(outcome.scalars.at("done.count").size() == 5);

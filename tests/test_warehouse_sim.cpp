@@ -18,9 +18,10 @@ double distance_to_segment(const omniflow::Waypoint& a, const omniflow::Waypoint
                            double z) {
   const double dx = b.x_m - a.x_m, dz = b.z_m - a.z_m;
   const double length_squared = dx * dx + dz * dz;
-  const double t = length_squared > 0
-                       ? std::clamp(((x - a.x_m) * dx + (z - a.z_m) * dz) / length_squared, 0.0, 1.0)
-                       : 0.0;
+  const double t =
+      length_squared > 0
+          ? std::clamp(((x - a.x_m) * dx + (z - a.z_m) * dz) / length_squared, 0.0, 1.0)
+          : 0.0;
   return std::hypot(x - a.x_m - t * dx, z - a.z_m - t * dz);
 }
 }  // namespace
@@ -51,7 +52,8 @@ TEST_CASE("the warehouse tour: every goal reached, no collision, RMSE(track) und
   std::size_t samples = 0;
   std::size_t plan = 0;
   for (const auto& s : status) {
-    while (plan + 1 < paths.size() && paths[plan + 1].header.stamp_ns + 50'000'000 <= s.header.stamp_ns)
+    while (plan + 1 < paths.size() &&
+           paths[plan + 1].header.stamp_ns + 50'000'000 <= s.header.stamp_ns)
       ++plan;
     if (s.state != omniflow::TrackingState::kTranslating &&
         s.state != omniflow::TrackingState::kRotating)
@@ -86,10 +88,10 @@ TEST_CASE("the warehouse tour: every goal reached, no collision, RMSE(track) und
 }
 
 TEST_CASE("the warehouse tour is bit-identical with one thread and with two") {
-  const auto one = omniflow::testing::run_graph_file(
-      kGraph, {"scheduler.threads=1", "mission.report_png=''"});
-  const auto two = omniflow::testing::run_graph_file(
-      kGraph, {"scheduler.threads=2", "mission.report_png=''"});
+  const auto one =
+      omniflow::testing::run_graph_file(kGraph, {"scheduler.threads=1", "mission.report_png=''"});
+  const auto two =
+      omniflow::testing::run_graph_file(kGraph, {"scheduler.threads=2", "mission.report_png=''"});
   REQUIRE(one.error.empty());
   REQUIRE(two.error.empty());
   CHECK(one.scheduler->instants() == two.scheduler->instants());

@@ -282,7 +282,8 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
   const int signal_number = g_signal.load();
   fmt::print(stderr, "[omniflow] {} after {:.3f} s of logical time{}\n", to_string(reason), logical,
              signal_number != 0 ? fmt::format(" (signal {})", strsignal(signal_number)) : "");
-  if (reason == StopReason::kFinished) fmt::print(stderr, "[omniflow] {}\n", scheduler.finished_by());
+  if (reason == StopReason::kFinished)
+    fmt::print(stderr, "[omniflow] {}\n", scheduler.finished_by());
   if (!stopped.is_ok()) fmt::print(stderr, "error: {}\n", stopped.message());
   bool any_failed = false;
   for (std::size_t i = 0; i < scheduler.graph().nodes.size(); ++i) {

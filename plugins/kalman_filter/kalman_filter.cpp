@@ -29,8 +29,8 @@ constexpr omniflow::ParamDecl kParams[] = {
      "included; carried through eq. 6"},
     {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
     {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
-    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0,
-     nullptr, "alpha_1 of eq. 6"},
+    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0, nullptr,
+     "alpha_1 of eq. 6"},
     {"nis_gate_probability", ParamType::kDouble, "", "0.999", 0.5, 1.0, nullptr,
      "Visual poses whose NIS exceeds this chi-square(3) quantile are rejected (1 disables)"},
     {"reinitialise_after_rejections", ParamType::kInt, "", "30", 1, 1e9, nullptr,
@@ -61,9 +61,9 @@ class KalmanFilterNode final : public omniflow::Node {
     }
     dt_s_ = static_cast<double>(context.period_ns()) * 1e-9;
     const double probability = p.get_double("nis_gate_probability");
-    const double gate = probability >= 1.0 ? std::numeric_limits<double>::infinity()
-                                           : omniflow::estimation::chi_square_quantile(
-                                                 probability, 3);
+    const double gate = probability >= 1.0
+                            ? std::numeric_limits<double>::infinity()
+                            : omniflow::estimation::chi_square_quantile(probability, 3);
     filter_.emplace(PlanarKalmanFilter::ProcessNoise{p.get_double("k1"), p.get_double("k2"),
                                                      p.get_double("k3")},
                     gate);
@@ -71,9 +71,9 @@ class KalmanFilterNode final : public omniflow::Node {
                         p.get_double("first_wheel_angle_rad"));
     const double pose_m = p.get_double("pose_stddev_m");
     const double pose_rad = p.get_double("pose_stddev_rad");
-    pose_covariance_ = PlanarKalmanFilter::Vector3(pose_m * pose_m, pose_m * pose_m,
-                                                   pose_rad * pose_rad)
-                           .asDiagonal();
+    pose_covariance_ =
+        PlanarKalmanFilter::Vector3(pose_m * pose_m, pose_m * pose_m, pose_rad * pose_rad)
+            .asDiagonal();
     // Body-velocity covariance from independent wheel noise: J^-1 diag(sigma^2) J^-T.
     const double wheel_variance = std::pow(p.get_double("wheel_speed_stddev_rad_per_s"), 2);
     for (int i = 0; i < 3; ++i) {
@@ -203,5 +203,5 @@ class KalmanFilterNode final : public omniflow::Node {
 }  // namespace
 
 OMNIFLOW_PLUGIN(KalmanFilterNode, "kalman_filter", "0.1.0",
-                "Linear Kalman filter (Algorithm 2) fusing visual pose and wheel encoders",
-                kParams, kPorts)
+                "Linear Kalman filter (Algorithm 2) fusing visual pose and wheel encoders", kParams,
+                kPorts)

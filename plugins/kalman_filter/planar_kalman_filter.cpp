@@ -1,7 +1,7 @@
 #include "planar_kalman_filter.hpp"
 
-#include <boost/math/distributions/chi_squared.hpp>
 #include <Eigen/Cholesky>
+#include <boost/math/distributions/chi_squared.hpp>
 
 #include "omniflow/planar_geometry.hpp"
 

@@ -56,8 +56,7 @@ class PlanarKalmanFilter final {
   /// Lines 3-5 with H = rows (x, z, theta). `covariance` is Q of eq. 10.
   Update update_pose(const Vector3& x_z_theta, const Matrix3& covariance);
   /// Lines 3-5 with H = rows (x', z', theta'), world frame. `gated` false skips the NIS test.
-  Update update_velocity(const Vector3& vx_vz_omega, const Matrix3& covariance,
-                         bool gated = true);
+  Update update_velocity(const Vector3& vx_vz_omega, const Matrix3& covariance, bool gated = true);
 
   const State& state() const { return state_; }
   const Covariance& covariance() const { return covariance_; }

@@ -6,8 +6,8 @@
 #include <random>
 #include <vector>
 
-#include <catch2/catch.hpp>
 #include <Eigen/Eigenvalues>
+#include <catch2/catch.hpp>
 
 #include "omniflow/omni_kinematics.hpp"
 #include "omniflow/planar_geometry.hpp"
@@ -34,8 +34,8 @@ class Truth {
             const std::array<double, 3>& forced_rate = {NAN, NAN, NAN}) {
     for (int axis = 0; axis < 3; ++axis) {
       const int p = 2 * axis;
-      const double a = std::sqrt(acceleration_variance[static_cast<std::size_t>(axis)]) *
-                       normal_(random_);
+      const double a =
+          std::sqrt(acceleration_variance[static_cast<std::size_t>(axis)]) * normal_(random_);
       state_[p] += state_[p + 1] * dt + a * dt * dt / 2.0;
       state_[p + 1] += a * dt;
       if (!std::isnan(forced_rate[static_cast<std::size_t>(axis)])) {
@@ -59,8 +59,12 @@ class Truth {
   std::normal_distribution<double> normal_{0.0, 1.0};
 };
 
-Vector3 pose_of(const State& s) { return {s[0], s[2], s[4]}; }
-Vector3 velocity_of(const State& s) { return {s[1], s[3], s[5]}; }
+Vector3 pose_of(const State& s) {
+  return {s[0], s[2], s[4]};
+}
+Vector3 velocity_of(const State& s) {
+  return {s[1], s[3], s[5]};
+}
 
 double nees(const State& truth, const PlanarKalmanFilter& filter) {
   State error = truth - filter.state();
@@ -69,7 +73,9 @@ double nees(const State& truth, const PlanarKalmanFilter& filter) {
 }
 
 /// 60 Hz samples on a 1 kHz clock: step k carries a sample when floor(k * 60 / 1000) advances.
-bool camera_frame(int k) { return k == 0 || (k * 60) / 1000 != ((k - 1) * 60) / 1000; }
+bool camera_frame(int k) {
+  return k == 0 || (k * 60) / 1000 != ((k - 1) * 60) / 1000;
+}
 
 const Matrix3 kPoseCovariance = Vector3(1e-4, 1e-4, 1e-4).asDiagonal();
 Matrix3 velocity_covariance() {
@@ -117,7 +123,8 @@ TEST_CASE("over 50 seeded runs the mean NEES stays inside the 95 percent chi-squ
         filter.update_pose(measured, kPoseCovariance);
       }
       if (k % kSampleEvery == 0)
-        mean_nees[static_cast<std::size_t>(k / kSampleEvery)] += nees(truth.state(), filter) / kRuns;
+        mean_nees[static_cast<std::size_t>(k / kSampleEvery)] +=
+            nees(truth.state(), filter) / kRuns;
     }
   }
   const double low = omniflow::estimation::chi_square_quantile(0.025, 6 * kRuns) / kRuns;
@@ -197,7 +204,8 @@ TEST_CASE("the heading estimate follows a robot spinning through +-pi without a 
     REQUIRE(theta >= -std::numbers::pi);
     REQUIRE(theta < std::numbers::pi);
     worst = std::max(
-        worst, std::abs(omniflow::wrap_angle(theta - spinning.state()[PlanarKalmanFilter::kTheta])));
+        worst,
+        std::abs(omniflow::wrap_angle(theta - spinning.state()[PlanarKalmanFilter::kTheta])));
   }
   CHECK(worst < 0.05);
   CHECK(filter.rejected() < 30);  // the 0.999 gate drops about 1 in 1000 good measurements

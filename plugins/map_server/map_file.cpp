@@ -6,8 +6,8 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
+#include <opencv2/imgcodecs.hpp>
 
 namespace omniflow::mapping {
 namespace {
@@ -44,10 +44,11 @@ OccupancyGrid load_map(const std::filesystem::path& yaml_path) {
   try {
     root = YAML::LoadFile(yaml_path.string());
   } catch (const YAML::BadFile&) {
-    throw std::runtime_error(fmt::format("{}: cannot open the map description", yaml_path.string()));
+    throw std::runtime_error(
+        fmt::format("{}: cannot open the map description", yaml_path.string()));
   } catch (const YAML::ParserException& e) {
-    throw std::runtime_error(fmt::format("{}:{}:{}: {}", yaml_path.string(), e.mark.line + 1,
-                                         e.mark.column + 1, e.msg));
+    throw std::runtime_error(
+        fmt::format("{}:{}:{}: {}", yaml_path.string(), e.mark.line + 1, e.mark.column + 1, e.msg));
   }
   if (!root.IsMap()) fail(yaml_path, root, "a map description is a YAML mapping");
   const auto image_name = read<std::string>(yaml_path, root, "image");

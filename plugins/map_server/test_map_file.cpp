@@ -48,14 +48,14 @@ TEST_CASE("negate swaps black and white") {
 }
 
 TEST_CASE("the shipped warehouse map loads: 30 m x 20 m, walled") {
-  const OccupancyGrid grid =
-      omniflow::mapping::load_map(std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/maps/warehouse.yaml");
+  const OccupancyGrid grid = omniflow::mapping::load_map(
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/maps/warehouse.yaml");
   CHECK(grid.width_cells == 300);
   CHECK(grid.height_cells == 200);
   CHECK(grid.resolution_m == 0.1);
-  CHECK(grid.cells[0] == OccupancyGrid::kBlocked);               // corner wall
-  CHECK(grid.cells[15 * 300 + 20] == OccupancyGrid::kFree);      // the start, (2.0, 1.5)
-  CHECK(grid.cells[35 * 300 + 50] == OccupancyGrid::kBlocked);   // a rack at (5.0, 3.5)
+  CHECK(grid.cells[0] == OccupancyGrid::kBlocked);              // corner wall
+  CHECK(grid.cells[15 * 300 + 20] == OccupancyGrid::kFree);     // the start, (2.0, 1.5)
+  CHECK(grid.cells[35 * 300 + 50] == OccupancyGrid::kBlocked);  // a rack at (5.0, 3.5)
 }
 
 TEST_CASE("broken map descriptions give the file, line and cause") {

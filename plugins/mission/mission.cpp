@@ -125,8 +125,8 @@ class Mission final : public omniflow::Node {
     print_report();
     if (!report_png_.empty()) {
       try {
-        mission::write_picture(report_png_, {&grid_, planned_, truth_, estimate_, goals_,
-                                             collision_points_});
+        mission::write_picture(report_png_,
+                               {&grid_, planned_, truth_, estimate_, goals_, collision_points_});
         fmt::print("  picture: {}\n", report_png_);
       } catch (const std::runtime_error& e) {
         return omniflow::Status::error(fmt::format("report picture: {}", e.what()));
@@ -193,9 +193,9 @@ class Mission final : public omniflow::Node {
       collisions_ = static_cast<std::uint64_t>(collisions_in_.get()->value);
     }
     // Eq. 11 counts the samples where the robot follows the current plan.
-    const bool tracking = status != nullptr && status->path_sequence == request_sequence_ &&
-                          (status->state == TrackingState::kTranslating ||
-                           status->state == TrackingState::kRotating);
+    const bool tracking =
+        status != nullptr && status->path_sequence == request_sequence_ &&
+        (status->state == TrackingState::kTranslating || status->state == TrackingState::kRotating);
     if (!tracking || truth == nullptr || path_.empty()) return;
     const mission::Point actual{truth->x_m, truth->z_m};
     const std::size_t i = status->waypoint_index;

@@ -5,9 +5,9 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <yaml-cpp/yaml.h>
 
 namespace omniflow::mission {
 
@@ -65,29 +65,33 @@ std::vector<Goal> load_goals(const std::filesystem::path& file) {
   }
   const YAML::Node goals = root.IsMap() ? root["goals"] : YAML::Node();
   if (!goals || !goals.IsSequence() || goals.size() == 0) {
-    throw std::runtime_error(fmt::format("{}: expected 'goals:' with a list of at least one goal",
-                                         where(root)));
+    throw std::runtime_error(
+        fmt::format("{}: expected 'goals:' with a list of at least one goal", where(root)));
   }
   std::vector<Goal> out;
   for (const YAML::Node& node : goals) {
     if (!node.IsMap()) {
-      throw std::runtime_error(fmt::format("{}: a goal is {{name, x_m, z_m, theta_rad}}", where(node)));
+      throw std::runtime_error(
+          fmt::format("{}: a goal is {{name, x_m, z_m, theta_rad}}", where(node)));
     }
     for (const auto& entry : node) {
       const auto key = entry.first.as<std::string>();
       if (key != "name" && key != "x_m" && key != "z_m" && key != "theta_rad") {
-        throw std::runtime_error(fmt::format(
-            "{}: unknown key '{}' (a goal has name, x_m, z_m, theta_rad)", where(entry.first), key));
+        throw std::runtime_error(
+            fmt::format("{}: unknown key '{}' (a goal has name, x_m, z_m, theta_rad)",
+                        where(entry.first), key));
       }
     }
     Goal goal;
-    goal.name = node["name"] ? node["name"].as<std::string>() : fmt::format("goal {}", out.size() + 1);
+    goal.name =
+        node["name"] ? node["name"].as<std::string>() : fmt::format("goal {}", out.size() + 1);
     for (auto [key, value] : {std::pair{"x_m", &goal.x_m}, std::pair{"z_m", &goal.z_m},
                               std::pair{"theta_rad", &goal.theta_rad}}) {
       const YAML::Node field = node[key];
       if (!field) {
         if (std::string(key) == "theta_rad") continue;
-        throw std::runtime_error(fmt::format("{}: goal '{}' has no {}", where(node), goal.name, key));
+        throw std::runtime_error(
+            fmt::format("{}: goal '{}' has no {}", where(node), goal.name, key));
       }
       try {
         *value = field.as<double>();
@@ -115,7 +119,7 @@ void write_picture(const std::filesystem::path& file, const Picture& picture) {
   for (std::uint32_t r = 0; r < grid.height_cells; ++r) {
     for (std::uint32_t c = 0; c < grid.width_cells; ++c) {
       const std::uint8_t cell = grid.cells[r * grid.width_cells + c];
-      const cv::Scalar colour = cell == OccupancyGrid::kUnknown ? cv::Scalar(170, 170, 170)
+      const cv::Scalar colour = cell == OccupancyGrid::kUnknown   ? cv::Scalar(170, 170, 170)
                                 : cell >= OccupancyGrid::kBlocked ? cv::Scalar(60, 60, 60)
                                                                   : cv::Scalar(255, 255, 255);
       const int top = height - static_cast<int>(r + 1) * scale;  // +z up
@@ -124,9 +128,10 @@ void write_picture(const std::filesystem::path& file, const Picture& picture) {
     }
   }
   auto pixel = [&](Point p) {
-    return cv::Point(static_cast<int>(std::lround((p.x_m - grid.origin_x_m) / grid.resolution_m * scale)),
-                     height - static_cast<int>(std::lround((p.z_m - grid.origin_z_m) /
-                                                           grid.resolution_m * scale)));
+    return cv::Point(
+        static_cast<int>(std::lround((p.x_m - grid.origin_x_m) / grid.resolution_m * scale)),
+        height -
+            static_cast<int>(std::lround((p.z_m - grid.origin_z_m) / grid.resolution_m * scale)));
   };
   auto polyline = [&](std::span<const Point> points, const cv::Scalar& colour, int thickness) {
     std::vector<cv::Point> run;
@@ -154,11 +159,10 @@ void write_picture(const std::filesystem::path& file, const Picture& picture) {
   }
   for (const Point& p : picture.collisions)
     cv::drawMarker(image, pixel(p), cv::Scalar(0, 0, 255), cv::MARKER_TILTED_CROSS, 6 * scale, 2);
-  const std::pair<const char*, cv::Scalar> legend[] = {
-      {"planned", cv::Scalar(220, 120, 30)},
-      {"true", cv::Scalar(40, 160, 40)},
-      {"estimated", cv::Scalar(30, 30, 220)},
-      {"goals", cv::Scalar(0, 140, 255)}};
+  const std::pair<const char*, cv::Scalar> legend[] = {{"planned", cv::Scalar(220, 120, 30)},
+                                                       {"true", cv::Scalar(40, 160, 40)},
+                                                       {"estimated", cv::Scalar(30, 30, 220)},
+                                                       {"goals", cv::Scalar(0, 140, 255)}};
   int y = 24;
   for (const auto& [label, colour] : legend) {
     cv::line(image, {12, y - 5}, {42, y - 5}, colour, 3);

@@ -61,8 +61,10 @@ TEST_CASE("goal files load, and broken ones name the file, line and cause") {
   };
   using Catch::Contains;
   CHECK_THAT(error("goals: []\n"), Contains("at least one goal"));
-  CHECK_THAT(error("goals:\n  - {name: a, z_m: 2}\n"), Contains("goals.yaml:2:5: goal 'a' has no x_m"));
-  CHECK_THAT(error("goals:\n  - {x_m: one, z_m: 2}\n"), Contains("goals.yaml:2:11: x_m must be a number"));
+  CHECK_THAT(error("goals:\n  - {name: a, z_m: 2}\n"),
+             Contains("goals.yaml:2:5: goal 'a' has no x_m"));
+  CHECK_THAT(error("goals:\n  - {x_m: one, z_m: 2}\n"),
+             Contains("goals.yaml:2:11: x_m must be a number"));
   CHECK_THAT(error("goals:\n  - {x_m: 1, z_m: 2, speed: 3}\n"),
              Contains("goals.yaml:2:22: unknown key 'speed'"));
   CHECK_THAT(error("goals: [\n"), Contains("goals.yaml:2:1:"));

@@ -34,8 +34,8 @@ constexpr omniflow::ParamDecl kParams[] = {
      nullptr, "Limit on the change of the commanded turn rate"},
     {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
     {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
-    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0,
-     nullptr, "alpha_1 of eq. 6"},
+    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0, nullptr,
+     "alpha_1 of eq. 6"},
     {"max_wheel_speed_rad_per_s", ParamType::kDouble, "rad/s", "20.0", 1e-3, 1e4, nullptr,
      "Wheel speed limit; commands are scaled together to respect it"},
 };

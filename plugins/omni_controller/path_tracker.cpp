@@ -37,16 +37,16 @@ bool PathTracker::remaining_path_blocked(const OccupancyGrid& grid) const {
     const double c = std::floor((path_[k].x_m - grid.origin_x_m) / grid.resolution_m);
     const double r = std::floor((path_[k].z_m - grid.origin_z_m) / grid.resolution_m);
     if (c < 0 || r < 0 || c >= grid.width_cells || r >= grid.height_cells) continue;
-    const std::uint8_t cell = grid.cells[static_cast<std::size_t>(r) * grid.width_cells +
-                                         static_cast<std::size_t>(c)];
+    const std::uint8_t cell =
+        grid.cells[static_cast<std::size_t>(r) * grid.width_cells + static_cast<std::size_t>(c)];
     if (cell != OccupancyGrid::kUnknown && cell >= OccupancyGrid::kBlocked) return true;
   }
   return false;
 }
 
 double PathTracker::turn_rate(double heading_error) const {
-  return std::clamp(parameters_.heading_gain_per_s * heading_error,
-                    -parameters_.max_rate_rad_per_s, parameters_.max_rate_rad_per_s);
+  return std::clamp(parameters_.heading_gain_per_s * heading_error, -parameters_.max_rate_rad_per_s,
+                    parameters_.max_rate_rad_per_s);
 }
 
 double PathTracker::heading_to_next(std::size_t index) const {

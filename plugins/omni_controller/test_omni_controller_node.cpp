@@ -20,7 +20,8 @@ nodes:
      params: {x_m: 0.95, z_m: 0.15}}
   - {name: planner, plugin: planner, trigger: goal, deadline_s: 0}
   - {name: controller, plugin: omni_controller, rate_hz: 100, deadline_s: 0,
-     params: {)" + controller_params + R"(}}
+     params: {)" +
+         controller_params + R"(}}
 connections:
   - map.grid -> planner.grid
   - here.pose -> planner.pose
@@ -32,7 +33,8 @@ connections:
 }  // namespace
 
 TEST_CASE("the controller turns its twist into eq. 6 wheel speeds and reports the path") {
-  const auto outcome = omniflow::testing::run_graph(graph(""));
+  // Without the slew limit, so the first commands are the tracker's own.
+  const auto outcome = omniflow::testing::run_graph(graph("max_acceleration_m_per_s2: 1000"));
   REQUIRE(outcome.error.empty());
   const auto& commands = outcome.wheel_commands.at("controller.command");
   const auto& status = outcome.tracking.at("controller.status");
@@ -48,7 +50,8 @@ TEST_CASE("the controller turns its twist into eq. 6 wheel speeds and reports th
 }
 
 TEST_CASE("a command beyond the wheel limit is scaled down as a whole") {
-  const auto outcome = omniflow::testing::run_graph(graph("speed_m_per_s: 5.0"));
+  const auto outcome =
+      omniflow::testing::run_graph(graph("speed_m_per_s: 5.0, max_acceleration_m_per_s2: 1000"));
   REQUIRE(outcome.error.empty());
   const auto& command = outcome.wheel_commands.at("controller.command").back();
   const omniflow::OmniKinematics kinematics(0.05, 0.20);
@@ -61,4 +64,17 @@ TEST_CASE("a command beyond the wheel limit is scaled down as a whole") {
     }
   }
   CHECK(largest == Approx(20.0));
+}
+
+TEST_CASE("the commanded speed ramps up at the acceleration limit") {
+  const auto outcome = omniflow::testing::run_graph(graph("max_acceleration_m_per_s2: 0.5"));
+  REQUIRE(outcome.error.empty());
+  // A message per 10 ms tick; the speed grows by 0.5 m/s^2 * 10 ms = 5 mm/s per tick.
+  const omniflow::OmniKinematics kinematics(0.05, 0.20);
+  const auto& commands = outcome.wheel_commands.at("controller.command");
+  REQUIRE(commands.size() == 20);
+  for (std::size_t k = 0; k < commands.size(); ++k) {
+    const double speed = kinematics.twist(commands[k].wheel_rad_per_s).vx_m_per_s;
+    CHECK(speed == Approx(0.005 * static_cast<double>(k + 1)).margin(1e-9));
+  }
 }

@@ -20,8 +20,8 @@ namespace {
 struct Base {
   double x = 0.0, z = 0.0, theta = 0.0;
   void apply(const TrackerCommand& command, double dt) {
-    const auto v = omniflow::world_from_robot(theta, {command.twist.vx_m_per_s,
-                                                      command.twist.vz_m_per_s});
+    const auto v =
+        omniflow::world_from_robot(theta, {command.twist.vx_m_per_s, command.twist.vz_m_per_s});
     x += v.x * dt;
     z += v.z * dt;
     theta = omniflow::wrap_angle(theta + command.twist.omega_rad_per_s * dt);
@@ -101,9 +101,8 @@ TEST_CASE("a turn within beta is passed through without rotating") {
   TrackerParameters parameters;
   PathTracker tracker(parameters);
   const double bend = 0.5 * parameters.heading_tolerance_rad;
-  tracker.set_path(cells({{0.0, 0.0},
-                          {0.2, 0.0},
-                          {0.2 + 0.2 * std::cos(bend), 0.2 * std::sin(bend)}}));
+  tracker.set_path(
+      cells({{0.0, 0.0}, {0.2, 0.0}, {0.2 + 0.2 * std::cos(bend), 0.2 * std::sin(bend)}}));
   const Run run = drive(tracker, {0.0, 0.0, 0.0}, 3000);
   REQUIRE(run.commands.back().state == TrackingState::kGoalReached);
   for (const auto& c : run.commands)

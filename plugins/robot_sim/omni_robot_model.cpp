@@ -14,14 +14,15 @@ OmniRobotModel::OmniRobotModel(const RobotModelParameters& parameters, GroundPos
       kinematics_(parameters.wheel_radius_m, parameters.center_to_wheel_m,
                   parameters.first_wheel_angle_rad),
       pose_(start),
-      random_(seed) {}
+      normal_(seed) {}
 
 void OmniRobotModel::step(const WheelVector& command_rad_per_s, double dt_s) {
   WheelVector command = command_rad_per_s;
   // The motor controllers clamp each wheel on its own; the controller is expected to have
   // scaled the three together already, so this only bites on a bad command.
   for (double& c : command)
-    c = std::clamp(c, -parameters_.max_wheel_speed_rad_per_s, parameters_.max_wheel_speed_rad_per_s);
+    c = std::clamp(c, -parameters_.max_wheel_speed_rad_per_s,
+                   parameters_.max_wheel_speed_rad_per_s);
   const double lag = std::exp(-dt_s / parameters_.motor_time_constant_s);
   const double slip_keep = std::exp(-dt_s / parameters_.slip_correlation_time_s);
   const double slip_kick = parameters_.slip_stddev * std::sqrt(1.0 - slip_keep * slip_keep);
@@ -35,7 +36,7 @@ void OmniRobotModel::step(const WheelVector& command_rad_per_s, double dt_s) {
     const double turned =
         command[i] * dt_s + (before - command[i]) * parameters_.motor_time_constant_s * (1.0 - lag);
     wheel_angle_[i] += turned;
-    slip_[i] = slip_[i] * slip_keep + slip_kick * normal_(random_);
+    slip_[i] = slip_[i] * slip_keep + slip_kick * normal_();
     ground[i] = turned / dt_s * (1.0 + slip_[i]);
     const auto counts = static_cast<std::int64_t>(std::floor(wheel_angle_[i] * counts_per_rad));
     encoder_speed_[i] = static_cast<double>(counts - counts_[i]) / counts_per_rad / dt_s;
@@ -51,7 +52,7 @@ void OmniRobotModel::step(const WheelVector& command_rad_per_s, double dt_s) {
 }
 
 PoseSensorModel::PoseSensorModel(const PoseSensorParameters& parameters, std::uint64_t seed)
-    : parameters_(parameters), random_(seed) {}
+    : parameters_(parameters), normal_(seed) {}
 
 void PoseSensorModel::advance(double dt_s) {
   const double keep = std::exp(-dt_s / parameters_.drift_correlation_time_s);
@@ -59,15 +60,14 @@ void PoseSensorModel::advance(double dt_s) {
   const std::array<double, 3> stddev{parameters_.drift_m, parameters_.drift_m,
                                      parameters_.drift_rad};
   for (std::size_t i = 0; i < 3; ++i)
-    bias_[i] = bias_[i] * keep + stddev[i] * kick * normal_(random_);
+    bias_[i] = bias_[i] * keep + stddev[i] * kick * normal_();
 }
 
 GroundPose PoseSensorModel::measure(const GroundPose& truth) {
   GroundPose measured;
-  measured.x_m = truth.x_m + bias_[0] + parameters_.noise_m * normal_(random_);
-  measured.z_m = truth.z_m + bias_[1] + parameters_.noise_m * normal_(random_);
-  measured.theta_rad =
-      wrap_angle(truth.theta_rad + bias_[2] + parameters_.noise_rad * normal_(random_));
+  measured.x_m = truth.x_m + bias_[0] + parameters_.noise_m * normal_();
+  measured.z_m = truth.z_m + bias_[1] + parameters_.noise_m * normal_();
+  measured.theta_rad = wrap_angle(truth.theta_rad + bias_[2] + parameters_.noise_rad * normal_());
   return measured;
 }
 

@@ -3,10 +3,10 @@
 #pragma once
 
 #include <cstdint>
-#include <random>
 #include <vector>
 
 #include "omniflow/omni_kinematics.hpp"
+#include "omniflow/random.hpp"
 
 namespace omniflow::simulation {
 
@@ -23,7 +23,7 @@ struct RobotModelParameters {
   double first_wheel_angle_rad = OmniKinematics::kDefaultFirstWheelAngleRad;
   double max_wheel_speed_rad_per_s = 20.0;
   double motor_time_constant_s = 0.03;
-  double slip_stddev = 0.02;            ///< Relative; stationary std of each wheel's slip.
+  double slip_stddev = 0.02;  ///< Relative; stationary std of each wheel's slip.
   double slip_correlation_time_s = 0.5;
   std::int64_t encoder_counts_per_rev = 65536;
 };
@@ -64,8 +64,7 @@ class OmniRobotModel final {
   WheelVector slip_{};
   std::array<std::int64_t, 3> counts_{};
   WheelVector encoder_speed_{};
-  std::mt19937_64 random_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
+  StandardNormal normal_;
 };
 
 struct PoseSensorParameters {
@@ -88,8 +87,7 @@ class PoseSensorModel final {
  private:
   PoseSensorParameters parameters_;
   std::array<double, 3> bias_{};
-  std::mt19937_64 random_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
+  StandardNormal normal_;
 };
 
 /// Blocked cells of an occupancy grid, for the footprint check.

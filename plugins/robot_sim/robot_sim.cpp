@@ -17,8 +17,8 @@ namespace simulation = omniflow::simulation;
 constexpr omniflow::ParamDecl kParams[] = {
     {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
     {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
-    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0,
-     nullptr, "alpha_1 of eq. 6"},
+    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0, nullptr,
+     "alpha_1 of eq. 6"},
     {"footprint_radius_m", ParamType::kDouble, "m", "0.30", 0.0, 10.0, nullptr,
      "Radius of the body, for collisions"},
     {"start_x_m", ParamType::kDouble, "m", "0.0", -1e6, 1e6, nullptr, "Initial x, world"},
@@ -138,9 +138,10 @@ class RobotSim final : public omniflow::Node {
     if (collisions_ == 0) {
       fmt::print("robot_sim: no collisions\n");
     } else {
-      fmt::print("robot_sim: {} collision(s); the first at t = {:.3f} s, (x, z) = ({:.3f}, {:.3f}) m\n",
-                 collisions_, static_cast<double>(first_collision_.time_ns) * 1e-9,
-                 first_collision_.pose.x_m, first_collision_.pose.z_m);
+      fmt::print(
+          "robot_sim: {} collision(s); the first at t = {:.3f} s, (x, z) = ({:.3f}, {:.3f}) m\n",
+          collisions_, static_cast<double>(first_collision_.time_ns) * 1e-9,
+          first_collision_.pose.x_m, first_collision_.pose.z_m);
     }
     return omniflow::Status::ok();
   }
@@ -172,10 +173,9 @@ class RobotSim final : public omniflow::Node {
     for (std::size_t i = 0; i < grid.cells.size(); ++i)
       blocked[i] = grid.cells[i] != omniflow::OccupancyGrid::kUnknown &&
                    grid.cells[i] >= omniflow::OccupancyGrid::kBlocked;
-    collision_map_ = simulation::CollisionMap(static_cast<int>(grid.width_cells),
-                                              static_cast<int>(grid.height_cells),
-                                              grid.resolution_m, grid.origin_x_m, grid.origin_z_m,
-                                              std::move(blocked));
+    collision_map_ = simulation::CollisionMap(
+        static_cast<int>(grid.width_cells), static_cast<int>(grid.height_cells), grid.resolution_m,
+        grid.origin_x_m, grid.origin_z_m, std::move(blocked));
   }
 
   std::optional<simulation::OmniRobotModel> model_;

@@ -123,11 +123,11 @@ TEST_CASE("the footprint collides with blocked cells it overlaps and with the ma
   std::vector<bool> blocked(25, false);
   blocked[2 * 5 + 2] = true;
   const simulation::CollisionMap map(5, 5, 0.1, 0.0, 0.0, blocked);
-  CHECK(map.collides(0.25, 0.25, 0.01));          // inside the blocked cell
-  CHECK(map.collides(0.15, 0.25, 0.051));         // reaches x = 0.201
-  CHECK_FALSE(map.collides(0.15, 0.25, 0.049));   // stops at x = 0.199
-  CHECK_FALSE(map.collides(0.15, 0.15, 0.07));    // corner (0.2, 0.2) is 0.0707 away
+  CHECK(map.collides(0.25, 0.25, 0.01));         // inside the blocked cell
+  CHECK(map.collides(0.15, 0.25, 0.051));        // reaches x = 0.201
+  CHECK_FALSE(map.collides(0.15, 0.25, 0.049));  // stops at x = 0.199
+  CHECK_FALSE(map.collides(0.15, 0.15, 0.07));   // corner (0.2, 0.2) is 0.0707 away
   CHECK(map.collides(0.15, 0.15, 0.072));
-  CHECK(map.collides(0.02, 0.45, 0.03));          // past the left edge
+  CHECK(map.collides(0.02, 0.45, 0.03));                            // past the left edge
   CHECK_FALSE(simulation::CollisionMap().collides(0.0, 0.0, 1.0));  // no map, no walls
 }

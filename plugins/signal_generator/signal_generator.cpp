@@ -4,6 +4,7 @@
 #include <random>
 
 #include "omniflow/plugin.hpp"
+#include "omniflow/random.hpp"
 
 namespace {
 
@@ -42,7 +43,7 @@ class SignalGenerator final : public omniflow::Node {
     offset_ = p.get_double("offset");
     noise_stddev_ = p.get_double("noise_stddev");
     // mt19937_64's sequence is fixed by the C++ standard, so runs repeat across machines.
-    random_.seed(context.seed());
+    standard_normal_ = omniflow::StandardNormal(context.seed());
     output_ = context.output<omniflow::Scalar>("value");
     return omniflow::Status::ok();
   }
@@ -56,7 +57,7 @@ class SignalGenerator final : public omniflow::Node {
     if (shape_ == Shape::kNoise || noise_stddev_ > 0.0) {
       const double sigma =
           shape_ == Shape::kNoise && noise_stddev_ == 0.0 ? amplitude_ : noise_stddev_;
-      y += sigma * standard_normal();
+      y += sigma * standard_normal_();
     }
     auto& message = output_.write();
     message.header = {context.time_ns, static_cast<std::uint32_t>(context.release_index),
@@ -68,21 +69,12 @@ class SignalGenerator final : public omniflow::Node {
  private:
   enum class Shape { kSine, kSquare, kNoise };
 
-  /// Box-Muller on the standard-defined engine: std::normal_distribution's algorithm is left to
-  /// the library, which would break bit-for-bit replay across standard libraries.
-  double standard_normal() {
-    constexpr double kScale = 1.0 / 9007199254740992.0;  // 2^-53
-    const double u1 = (static_cast<double>(random_() >> 11) + 1.0) * kScale;
-    const double u2 = static_cast<double>(random_() >> 11) * kScale;
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
-  }
-
   Shape shape_ = Shape::kSine;
   double amplitude_ = 1.0;
   double frequency_hz_ = 1.0;
   double offset_ = 0.0;
   double noise_stddev_ = 0.0;
-  std::mt19937_64 random_;
+  omniflow::StandardNormal standard_normal_{0};
   omniflow::Output<omniflow::Scalar> output_;
 };
 

@@ -145,7 +145,6 @@ std::optional<ResolvedGraph> resolve_file(const std::filesystem::path& file, std
   return std::move(loaded.graph);
 }
 
-
 std::optional<ResolvedGraph> resolve(const std::string& yaml, std::string& errors,
                                      const std::vector<std::string>& overrides) {
   Loaded loaded = load(yaml, overrides);

@@ -342,8 +342,8 @@ struct TypeList {};
 
 /// Every type a port may carry. The framework creates channels, hashes and (later) serialises
 /// by walking this list, so a new message type is added here and nowhere else.
-using MessageTypes = TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds,
-                              WheelCommand, PointSet, OccupancyGrid, Path, FilterState,
-                              TrackingStatus, NodeHealth>;
+using MessageTypes =
+    TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds, WheelCommand, PointSet,
+             OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth>;
 
 }  // namespace omniflow

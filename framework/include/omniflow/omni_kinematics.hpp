@@ -102,8 +102,8 @@ class OmniKinematics final {
         cofactor[r][c] = m[r1][c1] * m[r2][c2] - m[r1][c2] * m[r2][c1];
       }
     }
-    const double det = m[0][0] * cofactor[0][0] + m[0][1] * cofactor[0][1] +
-                       m[0][2] * cofactor[0][2];
+    const double det =
+        m[0][0] * cofactor[0][0] + m[0][1] * cofactor[0][1] + m[0][2] * cofactor[0][2];
     if (std::abs(det) < 1e-12) throw std::invalid_argument("omni kinematics: singular layout");
     Matrix3 inverse{};
     for (int r = 0; r < 3; ++r) {

@@ -107,9 +107,7 @@ class [[nodiscard]] Status final {
   static Status error(std::string message) { return Status(Kind::kError, std::move(message)); }
   /// From tick(): the node's work is done and the run should end normally (section 7 of
   /// docs/scheduler.md). Anywhere else it is treated as success.
-  static Status finished(std::string reason) {
-    return Status(Kind::kFinished, std::move(reason));
-  }
+  static Status finished(std::string reason) { return Status(Kind::kFinished, std::move(reason)); }
   bool is_ok() const { return kind_ != Kind::kError; }
   bool is_finished() const { return kind_ == Kind::kFinished; }
   const std::string& message() const { return message_; }
