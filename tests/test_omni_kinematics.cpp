@@ -76,3 +76,17 @@ TEST_CASE("angles wrap to the half-open interval from -pi to pi, and frames rota
   CHECK(back.x == Approx(0.2));
   CHECK(back.z == Approx(-0.7));
 }
+
+TEST_CASE("the closest point of a segment is its foot, an end, or the start of a degenerate one") {
+  using omniflow::closest_point_on_segment;
+  const auto foot = closest_point_on_segment({0, 0}, {2, 0}, {0.5, 1.0});
+  CHECK(foot.x == 0.5);
+  CHECK(foot.z == 0.0);
+  const auto end = closest_point_on_segment({0, 0}, {2, 0}, {3.0, -1.0});
+  CHECK(end.x == 2.0);
+  const auto start = closest_point_on_segment({0, 0}, {2, 0}, {-1.0, 0.5});
+  CHECK(start.x == 0.0);
+  const auto point = closest_point_on_segment({1, 1}, {1, 1}, {5.0, 5.0});
+  CHECK(point.x == 1.0);
+  CHECK(point.z == 1.0);
+}

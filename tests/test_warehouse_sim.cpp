@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "graph_harness.hpp"
+#include "omniflow/planar_geometry.hpp"
 
 namespace {
 const std::filesystem::path kGraph =
@@ -16,13 +17,8 @@ const std::filesystem::path kGraph =
 
 double distance_to_segment(const omniflow::Waypoint& a, const omniflow::Waypoint& b, double x,
                            double z) {
-  const double dx = b.x_m - a.x_m, dz = b.z_m - a.z_m;
-  const double length_squared = dx * dx + dz * dz;
-  const double t =
-      length_squared > 0
-          ? std::clamp(((x - a.x_m) * dx + (z - a.z_m) * dz) / length_squared, 0.0, 1.0)
-          : 0.0;
-  return std::hypot(x - a.x_m - t * dx, z - a.z_m - t * dz);
+  const auto q = omniflow::closest_point_on_segment({a.x_m, a.z_m}, {b.x_m, b.z_m}, {x, z});
+  return std::hypot(x - q.x, z - q.z);
 }
 }  // namespace
 
@@ -100,4 +96,34 @@ TEST_CASE("the warehouse tour is bit-identical with one thread and with two") {
     CHECK(two.digests.at(channel) == digest);
   }
   CHECK(one.combined_digest == two.combined_digest);
+}
+
+TEST_CASE("a robot that strays from its plan asks for a new one, and the mission gets it") {
+  // A 1 cm deviation limit is tighter than the tracking error after a turn, so re-plans happen.
+  const auto outcome = omniflow::testing::run_graph_file(
+      kGraph, {"controller.max_deviation_m=0.01", "scheduler.duration_s=40",
+               "mission.report_png=''", "mission.max_replans=1000"});
+  REQUIRE(outcome.error.empty());
+  const auto& status = outcome.tracking.at("controller.status");
+  const auto& paths = outcome.paths.at("planner.path");
+  REQUIRE(status.back().replan_requests > 0);
+  // Every request is answered by a plan under a new sequence number (the last one may still be
+  // on its way when the run ends).
+  CHECK(paths.size() >= status.back().replan_requests);
+  CHECK(paths.size() <= status.back().replan_requests + 1);
+  for (std::size_t k = 1; k < paths.size(); ++k) {
+    CHECK(paths[k].header.sequence == paths[k - 1].header.sequence + 1);
+    CHECK(paths[k].status == omniflow::PathStatus::kValid);
+  }
+  // After each request the robot stands still until the new plan arrives, then tracks again.
+  bool tracking_after_replan = false;
+  for (std::size_t k = 1; k < status.size(); ++k) {
+    if (status[k - 1].state == omniflow::TrackingState::kReplanRequested &&
+        status[k].state == omniflow::TrackingState::kTranslating) {
+      tracking_after_replan = true;
+      CHECK(status[k].path_sequence == status[k - 1].path_sequence + 1);
+    }
+  }
+  CHECK(tracking_after_replan);
+  CHECK(outcome.scalars.count("robot.collisions") == 0);
 }

@@ -6,8 +6,10 @@
 
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include "omniflow/planar_geometry.hpp"
 
 namespace omniflow::mission {
 
@@ -20,15 +22,9 @@ Point nearest_on_path(std::span<const Waypoint> path, std::size_t first_segment,
   Point best{path[first_segment].x_m, path[first_segment].z_m};
   double best_distance = INFINITY;
   for (std::size_t k = first_segment; k < last_segment; ++k) {
-    const Waypoint& a = path[k];
-    const Waypoint& b = path[k + 1];
-    const double dx = b.x_m - a.x_m, dz = b.z_m - a.z_m;
-    const double length_squared = dx * dx + dz * dz;
-    const double t =
-        length_squared > 0.0
-            ? std::clamp(((p.x_m - a.x_m) * dx + (p.z_m - a.z_m) * dz) / length_squared, 0.0, 1.0)
-            : 0.0;
-    const Point q{a.x_m + t * dx, a.z_m + t * dz};
+    const PlanarVector closest = closest_point_on_segment(
+        {path[k].x_m, path[k].z_m}, {path[k + 1].x_m, path[k + 1].z_m}, {p.x_m, p.z_m});
+    const Point q{closest.x, closest.z};
     const double distance = std::hypot(p.x_m - q.x_m, p.z_m - q.z_m);
     if (distance < best_distance) {
       best_distance = distance;

@@ -64,15 +64,10 @@ bool PathTracker::stops_at(std::size_t index, double theta_rad) const {
 double PathTracker::cross_track(double x_m, double z_m) const {
   // Before the first segment there is nothing to stray from: a fresh path starts at the robot.
   if (index_ == 0) return 0.0;
-  const Waypoint& b = path_[index_];
   const Waypoint& a = path_[index_ - 1];
-  const double dx = b.x_m - a.x_m, dz = b.z_m - a.z_m;
-  const double length_squared = dx * dx + dz * dz;
-  const double t =
-      length_squared > 0.0
-          ? std::clamp(((x_m - a.x_m) * dx + (z_m - a.z_m) * dz) / length_squared, 0.0, 1.0)
-          : 0.0;
-  return std::hypot(x_m - (a.x_m + t * dx), z_m - (a.z_m + t * dz));
+  const Waypoint& b = path_[index_];
+  const PlanarVector q = closest_point_on_segment({a.x_m, a.z_m}, {b.x_m, b.z_m}, {x_m, z_m});
+  return std::hypot(x_m - q.x, z_m - q.z);
 }
 
 TrackerCommand PathTracker::stand_still(double x_m, double z_m) {

@@ -6,6 +6,7 @@
 // in the world frame.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -37,6 +38,18 @@ inline PlanarVector robot_from_world(double theta_rad, PlanarVector world) {
   const double c = std::cos(theta_rad);
   const double s = std::sin(theta_rad);
   return {c * world.x + s * world.z, -s * world.x + c * world.z};
+}
+
+/// The point of segment [a, b] nearest to p: a + t (b - a) with t = clamp(((p - a).(b - a)) /
+/// |b - a|^2, 0, 1); a itself for a degenerate segment.
+inline PlanarVector closest_point_on_segment(PlanarVector a, PlanarVector b, PlanarVector p) {
+  const double dx = b.x - a.x, dz = b.z - a.z;
+  const double length_squared = dx * dx + dz * dz;
+  const double t =
+      length_squared > 0.0
+          ? std::clamp(((p.x - a.x) * dx + (p.z - a.z) * dz) / length_squared, 0.0, 1.0)
+          : 0.0;
+  return {a.x + t * dx, a.z + t * dz};
 }
 
 }  // namespace omniflow
