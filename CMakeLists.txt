@@ -20,7 +20,9 @@ include(GNUInstallDirs)
 add_library(omniflow_warnings INTERFACE)
 target_compile_options(omniflow_warnings INTERFACE -Wall -Wextra -Werror -Wpedantic)
 if(OMNIFLOW_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # -O1 keeps the stack traces readable while making Eigen and the long simulations about ten
+  # times faster than -O0, which keeps the sanitizer test run within CI's budget.
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all -O1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

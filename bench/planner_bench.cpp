@@ -115,11 +115,14 @@ class BoostGrid final {
     h.goal = goal;
     struct Visitor : boost::default_astar_visitor {
       Vertex goal;
+      std::size_t* examined;
       void examine_vertex(Vertex v, const Graph&) const {
+        ++*examined;
         if (v == goal) throw Found{};
       }
     } visitor;
     visitor.goal = grid_.index(goal);
+    visitor.examined = &examined_;
     try {
       boost::astar_search(graph_, grid_.index(start), h,
                           boost::predecessor_map(predecessors_.data())
@@ -130,8 +133,11 @@ class BoostGrid final {
     }
     return -1.0;
   }
+  /// Vertices examined (taken from the open set) since construction.
+  std::size_t examined() const { return examined_; }
 
  private:
+  std::size_t examined_ = 0;
   const Grid& grid_;
   Graph graph_;
   std::vector<Vertex> predecessors_;
@@ -141,17 +147,20 @@ class BoostGrid final {
 struct Timing {
   double mean_us = 0;
   double mean_memory_kib = 0;
+  double mean_expanded = 0;
 };
 
 Timing time_queries(const std::vector<Query>& queries, const std::vector<double>& expected,
                     const std::function<PlanResult(const Query&)>& plan, const char* name) {
   double seconds = 0;
   double memory = 0;
+  double expanded = 0;
   for (std::size_t k = 0; k < queries.size(); ++k) {
     const auto begin = std::chrono::steady_clock::now();
     const PlanResult result = plan(queries[k]);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
     memory += static_cast<double>(result.stats.memory_bytes);
+    expanded += static_cast<double>(result.stats.expanded);
     if (!expected.empty() &&
         std::abs(result.length - expected[k]) > 1e-6 * std::max(1.0, expected[k])) {
       fmt::print(stderr, "MISMATCH: {} query {} length {} expected {}\n", name, k, result.length,
@@ -160,7 +169,7 @@ Timing time_queries(const std::vector<Query>& queries, const std::vector<double>
     }
   }
   const double n = static_cast<double>(queries.size());
-  return {seconds / n * 1e6, memory / n / 1024.0};
+  return {seconds / n * 1e6, memory / n / 1024.0, expanded / n};
 }
 
 Timing time_boost(BoostGrid& boost_grid, const std::vector<Query>& queries,
@@ -176,13 +185,15 @@ Timing time_boost(BoostGrid& boost_grid, const std::vector<Query>& queries,
       std::exit(1);
     }
   }
-  return {seconds / static_cast<double>(queries.size()) * 1e6, 0};
+  const double n = static_cast<double>(queries.size());
+  return {seconds / n * 1e6, 0, static_cast<double>(boost_grid.examined()) / n};
 }
 
 void row(const std::string& map, std::size_t queries, const char* method, const Timing& t,
          double baseline_us) {
-  fmt::print("  {:<28} {:>7} {:<26} {:>12.1f} {:>9.2f}x {:>12.0f}\n", map, queries, method,
-             t.mean_us, baseline_us / t.mean_us, t.mean_memory_kib);
+  fmt::print("  {:<28} {:>7} {:<26} {:>12.1f} {:>9.2f}x {:>12.0f} {:>10.0f} {:>9.1f}\n", map,
+             queries, method, t.mean_us, baseline_us / t.mean_us, t.mean_memory_kib,
+             t.mean_expanded, t.mean_us * 1000.0 / std::max(1.0, t.mean_expanded));
 }
 
 void compare(const std::string& name, const Grid& grid, const std::vector<Query>& queries,
@@ -264,8 +275,8 @@ int main(int argc, char** argv) {
   fmt::print(
       "\nAgainst the library peer (speed-up relative to Boost.Graph; memory = search state per "
       "query)\n");
-  fmt::print("  {:<28} {:>7} {:<26} {:>12} {:>10} {:>12}\n", "map", "queries", "method", "us/query",
-             "vs Boost", "KiB/query");
+  fmt::print("  {:<28} {:>7} {:<26} {:>12} {:>10} {:>12} {:>10} {:>9}\n", "map", "queries",
+             "method", "us/query", "vs Boost", "KiB/query", "expanded", "ns/exp");
   for (std::size_t k = 0; k < fig10.size(); ++k) {
     compare(fig10[k].first, fig10[k].second, random_queries(fig10[k].second, 50, 11), false);
   }

@@ -29,6 +29,8 @@ omniflow_framework_test(test_omni_kinematics)
 # The default graph end to end; it needs the navigation plugins built.
 omniflow_framework_test(test_warehouse_sim)
 target_link_libraries(test_warehouse_sim PRIVATE omniflow::opencv_core omniflow::opencv_imgcodecs)
+target_compile_definitions(test_warehouse_sim PRIVATE
+  $<$<BOOL:${OMNIFLOW_SANITIZE}>:OMNIFLOW_SANITIZE_BUILD>)
 add_dependencies(test_warehouse_sim omniflow_map_server omniflow_mission omniflow_planner
   omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter)
 add_dependencies(test_plugin_loading

@@ -84,10 +84,15 @@ TEST_CASE("the warehouse tour: every goal reached, no collision, RMSE(track) und
 }
 
 TEST_CASE("the warehouse tour is bit-identical with one thread and with two") {
-  const auto one =
-      omniflow::testing::run_graph_file(kGraph, {"scheduler.threads=1", "mission.report_png=''"});
-  const auto two =
-      omniflow::testing::run_graph_file(kGraph, {"scheduler.threads=2", "mission.report_png=''"});
+#ifdef OMNIFLOW_SANITIZE_BUILD
+  const std::string duration = "scheduler.duration_s=60";  // the first goal and part of the second
+#else
+  const std::string duration = "scheduler.duration_s=900";  // the whole tour
+#endif
+  const auto one = omniflow::testing::run_graph_file(
+      kGraph, {"scheduler.threads=1", "mission.report_png=''", duration});
+  const auto two = omniflow::testing::run_graph_file(
+      kGraph, {"scheduler.threads=2", "mission.report_png=''", duration});
   REQUIRE(one.error.empty());
   REQUIRE(two.error.empty());
   CHECK(one.scheduler->instants() == two.scheduler->instants());

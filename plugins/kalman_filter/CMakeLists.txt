@@ -14,6 +14,8 @@ if(OMNIFLOW_BUILD_TESTS)
   add_executable(test_planar_kalman_filter test_planar_kalman_filter.cpp)
   target_link_libraries(test_planar_kalman_filter PRIVATE omniflow_planar_kalman_filter
                         omniflow_catch_main omniflow_warnings)
+  target_compile_definitions(test_planar_kalman_filter PRIVATE
+                             $<$<BOOL:${OMNIFLOW_SANITIZE}>:OMNIFLOW_SANITIZE_BUILD>)
   catch_discover_tests(test_planar_kalman_filter TEST_PREFIX "kalman_filter: "
                        EXTRA_ARGS --warn NoTests)
 endif()

@@ -229,11 +229,17 @@ TEST_CASE("an outlier pose is rejected by the NIS gate and leaves the state alon
   CHECK(filter.state()[0] > 0.0);
 }
 
-TEST_CASE("the covariance stays symmetric positive definite over an hour at 1 kHz") {
+#ifdef OMNIFLOW_SANITIZE_BUILD
+constexpr int kLongRunSteps = 360'000;  // six minutes: the sanitizers make each step 400x dearer
+#else
+constexpr int kLongRunSteps = 3'600'000;  // an hour
+#endif
+
+TEST_CASE("the covariance stays symmetric positive definite over a long run at 1 kHz") {
   PlanarKalmanFilter filter(kNoise, std::numeric_limits<double>::infinity());
   filter.reset(State::Zero(), Covariance::Identity());
   const Matrix3 tiny = Vector3(1e-12, 1e-12, 1e-12).asDiagonal();  // near-perfect sensor
-  for (int k = 0; k < 3'600'000; ++k) {
+  for (int k = 0; k < kLongRunSteps; ++k) {
     filter.predict(kDt);
     if (k % 2 == 0) filter.update_velocity({0.1, 0.0, 0.0}, tiny);
     if (k % 17 == 0) filter.update_pose({0.0, 0.0, 0.0}, tiny);

@@ -129,13 +129,16 @@ Moves moves_for(Connectivity connectivity, int padded_width) {
 }
 
 /// Open-set order: lower f first; on equal f the smaller h (so the larger g, nearer the goal);
-/// then the lower cell index. Returns true when a should come after b.
-template <class Entry>
-bool heap_after(const Entry& a, const Entry& b) {
-  if (a.f != b.f) return a.f > b.f;
-  if (a.h != b.h) return a.h > b.h;
-  return a.cell > b.cell;
-}
+/// then the lower cell index. True when a should come after b. A function object rather than a
+/// function pointer, so the heap operations inline it.
+struct HeapAfter {
+  template <class Entry>
+  bool operator()(const Entry& a, const Entry& b) const {
+    if (a.f != b.f) return a.f > b.f;
+    if (a.h != b.h) return a.h > b.h;
+    return a.cell > b.cell;
+  }
+};
 
 /// Takes the best open cell that is not yet closed and closes it; kNone when the open set is
 /// empty. Lazy deletion: the heuristics here are consistent (octile or Manhattan on the grid, and
@@ -143,9 +146,8 @@ bool heap_after(const Entry& a, const Entry& b) {
 /// optimal g and every later entry for it finds it closed.
 template <class State, class Heap>
 std::uint32_t pop_open(Heap& heap, State& state, SearchStats& stats) {
-  using Entry = typename Heap::value_type;
   while (!heap.empty()) {
-    std::pop_heap(heap.begin(), heap.end(), heap_after<Entry>);
+    std::pop_heap(heap.begin(), heap.end(), HeapAfter{});
     const std::uint32_t cell = heap.back().cell;
     heap.pop_back();
     if (state.is_closed(cell)) continue;
@@ -219,6 +221,27 @@ GridSearch::GridSearch(const Grid& grid)
   }
   const int pw = padded_width_;
   const int ph = padded_height_;
+  const Moves moves = moves_for(Connectivity::kEight, pw);
+  legal_moves_.assign(blocked_.size(), 0);
+  for (int y = 1; y + 1 < ph; ++y) {
+    for (int x = 1; x + 1 < pw; ++x) {
+      const auto cell = static_cast<std::size_t>(y * pw + x);
+      if (blocked_[cell] != 0) continue;
+      std::uint8_t legal = 0;
+      for (std::size_t k = 0; k < moves.move.size(); ++k) {
+        const Move& m = moves.move[k];
+        const bool corner_free =
+            m.dx == 0 || m.dy == 0 ||
+            (blocked_[cell + static_cast<std::size_t>(m.dx)] == 0 &&
+             blocked_[static_cast<std::size_t>(static_cast<int>(cell) + m.dy * pw)] == 0);
+        if (blocked_[static_cast<std::size_t>(static_cast<int>(cell) + m.offset)] == 0 &&
+            corner_free) {
+          legal = static_cast<std::uint8_t>(legal | (1U << k));
+        }
+      }
+      legal_moves_[cell] = legal;
+    }
+  }
   auto build = [&](BitRows& bits, int lines, int length, auto&& is_free) {
     bits.length = length;
     bits.words_per_line = (length + 63) / 64 + 1;
@@ -314,8 +337,8 @@ namespace {
 /// Algorithm 1 of the paper with a binary heap: the open set ordered by f = g + h, lazy
 /// deletion instead of decrease-key, and the closed set given by State.
 template <class State, class Heap>
-PlanResult run_heap_search(const std::vector<std::uint8_t>& blocked, int padded_width, State& state,
-                           Heap& heap, std::uint32_t start, std::uint32_t goal,
+PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int padded_width,
+                           State& state, Heap& heap, std::uint32_t start, std::uint32_t goal,
                            Connectivity connectivity, bool use_heuristic) {
   using Entry = typename Heap::value_type;
   PlanResult result;
@@ -330,11 +353,12 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& blocked, int padded_
   };
   auto push = [&](double g, double h_value, std::uint32_t cell) {
     heap.push_back({g + h_value, static_cast<float>(h_value), cell});
-    std::push_heap(heap.begin(), heap.end(), heap_after<Entry>);
+    std::push_heap(heap.begin(), heap.end(), HeapAfter{});
     ++result.stats.pushed;
     result.stats.peak_open = std::max(result.stats.peak_open, heap.size());
   };
   const Moves moves = moves_for(connectivity, padded_width);
+  const unsigned move_mask = eight ? 0xFFU : 0x0FU;
   state.set(start, 0.0, start);
   push(0.0, h(static_cast<int>(start % pw), static_cast<int>(start / pw)), start);
   for (std::uint32_t cell; (cell = pop_open(heap, state, result.stats)) != kNone;) {
@@ -346,15 +370,10 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& blocked, int padded_
     }
     const int x = static_cast<int>(cell % pw);
     const int y = static_cast<int>(cell / pw);
-    for (const Move& move : moves) {
+    // Legal moves (free target, no corner cutting) come precomputed, one bit per move.
+    for (unsigned legal = legal_moves[cell] & move_mask; legal != 0; legal &= legal - 1) {
+      const Move& move = moves.move[static_cast<std::size_t>(std::countr_zero(legal))];
       const auto n = static_cast<std::uint32_t>(static_cast<int>(cell) + move.offset);
-      if (blocked[n] != 0) continue;
-      if (move.dx != 0 && move.dy != 0 &&
-          (blocked[cell + static_cast<std::uint32_t>(move.dx)] != 0 ||
-           blocked[static_cast<std::uint32_t>(static_cast<int>(cell) + move.dy * padded_width)] !=
-               0)) {
-        continue;  // no corner cutting
-      }
       if (state.is_closed(n)) continue;
       const double g = cell_g + move.cost;
       if (!state.known(n) || g < state.g_of(n)) {
@@ -381,14 +400,14 @@ PlanResult GridSearch::heap_search(Cell start, Cell goal, Connectivity connectiv
   const std::uint32_t g = padded(goal);
   if (closed == ClosedSet::kIndexed) {
     IndexedState state{nodes_, 2 * generation_};
-    result =
-        run_heap_search(blocked_, padded_width_, state, heap_, s, g, connectivity, use_heuristic);
+    result = run_heap_search(legal_moves_, padded_width_, state, heap_, s, g, connectivity,
+                             use_heuristic);
     if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
     return result;
   }
   HashedState state;
   result =
-      run_heap_search(blocked_, padded_width_, state, heap_, s, g, connectivity, use_heuristic);
+      run_heap_search(legal_moves_, padded_width_, state, heap_, s, g, connectivity, use_heuristic);
   if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
   return result;
 }
@@ -527,7 +546,7 @@ PlanResult GridSearch::jump_point_search(Cell start, Cell goal) {
   IndexedState state{nodes_, 2 * generation_};
   auto push = [&](double g, double h, std::uint32_t cell) {
     heap_.push_back({g + h, static_cast<float>(h), cell});
-    std::push_heap(heap_.begin(), heap_.end(), heap_after<OpenEntry>);
+    std::push_heap(heap_.begin(), heap_.end(), HeapAfter{});
     ++result.stats.pushed;
     result.stats.peak_open = std::max(result.stats.peak_open, heap_.size());
   };

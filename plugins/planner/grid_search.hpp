@@ -136,6 +136,9 @@ class GridSearch final {
   const Grid& grid_;
   int padded_width_;
   std::vector<std::uint8_t> blocked_;  ///< The grid with a blocked border: no bounds checks.
+  /// Per padded cell, bit k set when move k of the 8-connected list is legal from it (target
+  /// free, no corner cut): A* tests one byte per expansion instead of up to 24.
+  std::vector<std::uint8_t> legal_moves_;
   int padded_height_;
 
   /// Free cells of the padded grid as bits, one bit row per grid line, so that a straight jump
