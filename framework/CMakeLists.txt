@@ -12,17 +12,21 @@ add_library(omniflow_framework STATIC
   src/diagnostics.cpp
   src/graph.cpp
   src/histogram.cpp
+  src/mcap.cpp
   src/message_types.cpp
+  src/recorder.cpp
   src/plugin_registry.cpp
   src/scheduler.cpp)
+find_package(Boost 1.74 REQUIRED)  # header-only Boost.CRC for MCAP
 target_link_libraries(omniflow_framework
   PUBLIC omniflow_plugin_api yaml-cpp fmt::fmt Threads::Threads ${CMAKE_DL_LIBS}
+  PRIVATE Boost::headers
   PRIVATE omniflow_warnings)
 target_compile_definitions(omniflow_framework PRIVATE
   OMNIFLOW_BUILD_PLUGIN_DIR="${OMNIFLOW_PLUGIN_OUTPUT_DIR}"
   OMNIFLOW_INSTALL_PLUGIN_DIR="${OMNIFLOW_PLUGIN_INSTALL_DIR}")
 
-add_executable(omniflow cli/main.cpp)
+add_executable(omniflow cli/main.cpp cli/log_commands.cpp)
 target_link_libraries(omniflow PRIVATE omniflow_framework CLI11::CLI11 omniflow_warnings)
 set_target_properties(omniflow PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 install(TARGETS omniflow RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

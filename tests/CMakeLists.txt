@@ -26,6 +26,9 @@ omniflow_framework_test(test_determinism)
 omniflow_framework_test(test_cli)
 omniflow_framework_test(test_histogram)
 omniflow_framework_test(test_omni_kinematics)
+omniflow_framework_test(test_recording)
+add_dependencies(test_recording omniflow_map_server omniflow_mission omniflow_planner
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow)
 # The default graph end to end; it needs the navigation plugins built.
 omniflow_framework_test(test_warehouse_sim)
 target_link_libraries(test_warehouse_sim PRIVATE omniflow::opencv_core omniflow::opencv_imgcodecs)

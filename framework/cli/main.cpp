@@ -13,7 +13,9 @@
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
+#include "log_commands.hpp"
 #include "omniflow/graph.hpp"
+#include "omniflow/recorder.hpp"
 #include "omniflow/scheduler.hpp"
 #include "omniflow/version.hpp"
 
@@ -27,6 +29,7 @@ enum ExitCode : int {
   kExitUsage = 2,
   kExitGraphInvalid = 3,
   kExitInternal = 4,
+  kExitLogIncomplete = 5,
 };
 
 std::atomic<bool> g_stop_requested{false};
@@ -250,14 +253,48 @@ void print_report(const Scheduler& scheduler, const StreamDigest* digest) {
   }
 }
 
+/// Hands each message to every observer in turn (the digest and the recorder).
+class Observers final : public MessageObserver {
+ public:
+  void add(MessageObserver* observer) { observers_.push_back(observer); }
+  bool empty() const { return observers_.empty(); }
+  void on_publish(int channel, std::int64_t time_ns, const void* message) override {
+    for (MessageObserver* o : observers_)
+      o->on_publish(channel, time_ns, message);
+  }
+
+ private:
+  std::vector<MessageObserver*> observers_;
+};
+
+struct RecordOptions {
+  std::string file;
+  std::vector<std::string> channels;
+};
+
 int command_run(const std::string& file, const std::vector<std::string>& overrides, bool quiet,
-                bool show_digest) {
+                bool show_digest, const RecordOptions& record) {
   std::unique_ptr<PluginRegistry> registry;
   auto graph = load_checked(file, overrides, registry);
   if (!graph) return kExitGraphInvalid;
   Scheduler scheduler(std::move(*graph));
   StreamDigest digest(scheduler.graph());
-  if (show_digest) scheduler.set_observer(&digest);
+  Observers observers;
+  if (show_digest) observers.add(&digest);
+  std::unique_ptr<Recorder> recorder;
+  if (!record.file.empty()) {
+    try {
+      recorder = std::make_unique<Recorder>(scheduler.graph(),
+                                            Recorder::Options{record.file, record.channels});
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "error: {}\n", e.what());
+      return std::string_view(e.what()).find("no such channel") != std::string_view::npos
+                 ? kExitUsage
+                 : kExitRunFailed;
+    }
+    observers.add(recorder.get());
+  }
+  if (!observers.empty()) scheduler.set_observer(&observers);
   if (Status status = scheduler.configure(); !status.is_ok()) {
     fmt::print(stderr, "error: {}\n", status.message());
     return kExitRunFailed;
@@ -293,8 +330,25 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
                  scheduler.node_failure(static_cast<int>(i)));
     }
   }
+  bool record_failed = false;
+  if (recorder) {
+    recorder->finish();
+    fmt::print(stderr, "[omniflow] recorded {} messages to {} ({:.2f} MiB)\n", recorder->recorded(),
+               record.file, static_cast<double>(recorder->bytes_written()) / (1 << 20));
+    if (recorder->dropped() > 0) {
+      record_failed = true;
+      fmt::print(stderr,
+                 "error: the recorder dropped {} messages: its ring buffer was full (the disk "
+                 "is slower than the graph)\n",
+                 recorder->dropped());
+    }
+    if (!recorder->error().empty()) {
+      record_failed = true;
+      fmt::print(stderr, "error: recording incomplete: {}\n", recorder->error());
+    }
+  }
   if (reason == StopReason::kNodeFailure || reason == StopReason::kDeadlineMiss || any_failed ||
-      !stopped.is_ok()) {
+      !stopped.is_ok() || record_failed) {
     return kExitRunFailed;
   }
   return kExitOk;
@@ -308,7 +362,8 @@ int main(int argc, char** argv) {
   app.footer(
       "Exit codes: 0 success (including a clean stop on Ctrl-C/SIGTERM), 1 the run failed "
       "(a node failed, or a deadline-miss policy stopped it), 2 usage error, 3 the graph is "
-      "invalid, 4 internal error.");
+      "invalid, 4 internal error, 5 the log is incomplete or damaged (what was readable is "
+      "shown).");
 
   std::string graph_file;
   std::vector<std::string> sets;
@@ -329,6 +384,28 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"simulated", "realtime"}));
   run->add_flag("--quiet,-q", quiet, "No status line and no report");
   run->add_flag("--digest", digest, "Print a digest of every output stream at the end");
+  RecordOptions record;
+  run->add_option("--record", record.file, "Record to this MCAP file (every channel by default)");
+  run->add_option("--record-channel", record.channels,
+                  "Record only this channel (node.port); repeat for more");
+
+  auto* log = app.add_subcommand("log", "Inspect and export MCAP recordings");
+  log->require_subcommand(1);
+  std::string log_file;
+  std::string export_channel;
+  std::string export_output;
+  bool export_tum = false;
+  bool export_csv = false;
+  auto* log_info = log->add_subcommand("info", "Channels, message counts, rates, duration, size");
+  log_info->add_option("file", log_file, "MCAP file")->required();
+  auto* log_export = log->add_subcommand("export", "One channel as CSV or TUM trajectory");
+  log_export->add_option("file", log_file, "MCAP file")->required();
+  log_export->add_option("--channel", export_channel, "Channel (node.port)")->required();
+  auto* csv_flag =
+      log_export->add_flag("--csv", export_csv, "CSV: one column per field (the default)");
+  log_export->add_flag("--tum", export_tum, "TUM trajectory format (pose channels)")
+      ->excludes(csv_flag);
+  log_export->add_option("--output,-o", export_output, "Output file (default: standard output)");
 
   auto* check = app.add_subcommand("check", "Validate a graph without running it");
   check->add_option("graph", graph_file, "Graph file (YAML)")->required();
@@ -353,7 +430,9 @@ int main(int argc, char** argv) {
 
   try {
     const auto overrides = collect_overrides(sets, duration, threads, mode);
-    if (*run) return command_run(graph_file, overrides, quiet, digest);
+    if (*run) return command_run(graph_file, overrides, quiet, digest, record);
+    if (*log_info) return cli::log_info(log_file);
+    if (*log_export) return cli::log_export(log_file, export_channel, export_tum, export_output);
     if (*check) return command_check(graph_file, overrides);
     if (*graph) return command_graph(graph_file, overrides);
     if (*plugins) return command_plugins(plugin_dirs);

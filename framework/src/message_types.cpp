@@ -25,7 +25,19 @@ MessageTypeInfo info_of() {
           [](std::size_t slots) -> std::unique_ptr<ChannelStorage> {
             return std::make_unique<TypedChannelStorage<T>>(slots);
           },
-          [](const void* message) { return hash_message(*static_cast<const T*>(message)); }};
+          [](const void* message) { return hash_message(*static_cast<const T*>(message)); },
+          [](const void* message) { return cdr::serialized_size(*static_cast<const T*>(message)); },
+          [](const void* message, std::uint8_t* out) {
+            cdr::serialize(*static_cast<const T*>(message), out);
+          },
+          [](std::span<const std::uint8_t> bytes, void* message) {
+            cdr::deserialize(bytes, *static_cast<T*>(message));
+          },
+          [] { return cdr::idl_schema<T>(); },
+          [] { return cdr::idl_type_name<T>(); },
+          [](const void* message, bool with_sequences) {
+            return cdr::flatten(*static_cast<const T*>(message), with_sequences);
+          }};
 }
 
 template <class... Types>

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <memory>
 #include <span>
+#include <string>
 #include <string_view>
 #include <type_traits>
 #include <vector>
@@ -13,6 +14,7 @@
 #define XXH_INLINE_ALL
 #include <xxhash.h>
 
+#include "omniflow/cdr.hpp"
 #include "omniflow/messages.hpp"
 
 namespace omniflow {
@@ -88,6 +90,13 @@ struct MessageTypeInfo {
   std::string_view name;
   std::unique_ptr<ChannelStorage> (*make_storage)(std::size_t slots);
   std::uint64_t (*hash)(const void* message);
+  // CDR and IDL (omniflow/cdr.hpp), for recording, replay and export.
+  std::size_t (*serialized_size)(const void* message);
+  void (*serialize)(const void* message, std::uint8_t* out);
+  void (*deserialize)(std::span<const std::uint8_t> bytes, void* message);  ///< Throws.
+  std::string (*idl_schema)();
+  std::string (*idl_type_name)();
+  std::vector<cdr::Leaf> (*flatten)(const void* message, bool with_sequences);
 };
 
 /// Every type in MessageTypes, in its order.

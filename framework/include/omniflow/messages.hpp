@@ -29,6 +29,7 @@ std::string_view to_string(Frame frame);
 
 /// Common to every message. stamp_ns is logical time (see docs/scheduler.md), not wall time.
 struct Header {
+  static constexpr std::string_view kIdlName = "Header";
   std::int64_t stamp_ns = 0;
   std::uint32_t sequence = 0;
   Frame frame = Frame::kUnspecified;
@@ -158,6 +159,7 @@ struct WheelCommand {
 };
 
 struct Point3 {
+  static constexpr std::string_view kIdlName = "Point3";
   float x_m = 0.0F;
   float y_m = 0.0F;
   float z_m = 0.0F;
@@ -212,6 +214,7 @@ struct OccupancyGrid {
 };
 
 struct Waypoint {
+  static constexpr std::string_view kIdlName = "Waypoint";
   double x_m = 0.0;
   double z_m = 0.0;
   double theta_rad = 0.0;

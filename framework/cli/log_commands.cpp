@@ -1,0 +1,196 @@
+#include "log_commands.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <map>
+
+#include <fmt/format.h>
+
+#include "omniflow/mcap.hpp"
+#include "omniflow/message_types.hpp"
+
+namespace omniflow::cli {
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailed = 1;
+constexpr int kExitLogIncomplete = 5;
+
+void print_problems(const std::string& file, const mcap::Contents& contents) {
+  for (const auto& problem : contents.problems)
+    fmt::print(stderr, "WARNING: {}: {}\n", file, problem);
+}
+
+/// The message type a recorded channel holds, checked against this build's schema.
+const MessageTypeInfo& channel_type(const std::string& file, const mcap::Channel& channel) {
+  const auto type_name = channel.metadata.find("omniflow.type");
+  if (type_name == channel.metadata.end()) {
+    throw std::runtime_error(
+        fmt::format("{}: channel '{}' was not written by omniflow (no "
+                    "omniflow.type metadata)",
+                    file, channel.topic));
+  }
+  const MessageTypeInfo* type = find_message_type(type_name->second);
+  if (type == nullptr) {
+    throw std::runtime_error(
+        fmt::format("{}: channel '{}' holds '{}', a type this build does not "
+                    "know",
+                    file, channel.topic, type_name->second));
+  }
+  const std::string idl = type->idl_schema();
+  const std::string hash = fmt::format("{:016x}", XXH3_64bits(idl.data(), idl.size()));
+  const auto recorded = channel.metadata.find("omniflow.schema_hash");
+  if (recorded == channel.metadata.end() || recorded->second != hash) {
+    throw std::runtime_error(fmt::format(
+        "{}: channel '{}' was recorded with another schema of {} (schema hash {}, this build "
+        "has {}): the log predates a change to the message type; re-record it",
+        file, channel.topic, type->name,
+        recorded == channel.metadata.end() ? "none" : recorded->second, hash));
+  }
+  return *type;
+}
+
+int export_channel(const std::string& file, const std::string& channel_name, bool tum,
+                   const std::string& output);
+
+}  // namespace
+
+int log_info(const std::string& file) {
+  mcap::Contents contents;
+  try {
+    contents = mcap::read(file);
+  } catch (const std::runtime_error& e) {
+    fmt::print(stderr, "error: {}\n", e.what());
+    return kExitFailed;
+  }
+  print_problems(file, contents);
+  std::map<std::uint16_t, std::pair<std::uint64_t, std::uint64_t>> per_channel;  // count, bytes
+  std::uint64_t first = UINT64_MAX, last = 0;
+  for (const auto& m : contents.messages) {
+    auto& [count, bytes] = per_channel[m.channel_id];
+    ++count;
+    bytes += m.data.size();
+    first = std::min(first, m.log_time_ns);
+    last = std::max(last, m.log_time_ns);
+  }
+  const double duration =
+      contents.messages.empty() ? 0.0 : static_cast<double>(last - first) * 1e-9;
+  fmt::print("file:      {}\n", file);
+  fmt::print("size:      {:.2f} MiB ({} bytes), {} chunks\n",
+             static_cast<double>(contents.file_bytes) / (1 << 20), contents.file_bytes,
+             contents.chunks);
+  fmt::print("state:     {}\n",
+             contents.complete ? "complete" : "INCOMPLETE: recovered what was readable");
+  fmt::print("messages:  {}\n", contents.messages.size());
+  if (!contents.messages.empty()) {
+    fmt::print("duration:  {:.3f} s of logical time ({:.3f} .. {:.3f} s)\n", duration,
+               static_cast<double>(first) * 1e-9, static_cast<double>(last) * 1e-9);
+  }
+  fmt::print("\n{:<32} {:<24} {:>10} {:>10} {:>12}\n", "channel", "type", "messages", "rate Hz",
+             "KiB");
+  for (const auto& [id, channel] : contents.channels) {
+    const auto it = per_channel.find(id);
+    const std::uint64_t count = it == per_channel.end() ? 0 : it->second.first;
+    const std::uint64_t bytes = it == per_channel.end() ? 0 : it->second.second;
+    const auto type = channel.metadata.find("omniflow.type");
+    const double rate = duration > 0 && count > 1 ? static_cast<double>(count - 1) / duration : 0.0;
+    fmt::print("{:<32} {:<24} {:>10} {:>10.1f} {:>12.1f}\n", channel.topic,
+               type == channel.metadata.end() ? "?" : type->second, count, rate,
+               static_cast<double>(bytes) / 1024.0);
+  }
+  return contents.complete ? kExitOk : kExitLogIncomplete;
+}
+
+int log_export(const std::string& file, const std::string& channel_name, bool tum,
+               const std::string& output) {
+  try {
+    return export_channel(file, channel_name, tum, output);
+  } catch (const std::runtime_error& e) {
+    fmt::print(stderr, "error: {}\n", e.what());
+    return kExitFailed;
+  }
+}
+
+namespace {
+int export_channel(const std::string& file, const std::string& channel_name, bool tum,
+                   const std::string& output) {
+  const mcap::Contents contents = mcap::read(file);
+  print_problems(file, contents);
+  const mcap::Channel* channel = nullptr;
+  std::string known;
+  for (const auto& [id, c] : contents.channels) {
+    if (c.topic == channel_name) channel = &c;
+    known += (known.empty() ? "" : ", ") + c.topic;
+  }
+  if (channel == nullptr) {
+    fmt::print(stderr, "error: {}: no channel '{}' (the log has: {})\n", file, channel_name, known);
+    return kExitFailed;
+  }
+  const MessageTypeInfo& type = channel_type(file, *channel);
+  const bool planar = type.name == PlanarPose::kTypeName;
+  if (tum && !planar && type.name != Pose3::kTypeName) {
+    fmt::print(stderr, "error: --tum needs a pose channel; '{}' holds {}\n", channel_name,
+               type.name);
+    return kExitFailed;
+  }
+  std::ofstream file_out;
+  if (!output.empty()) {
+    file_out.open(output);
+    if (!file_out) {
+      fmt::print(stderr, "error: {}: cannot write\n", output);
+      return kExitFailed;
+    }
+  }
+  std::ostream& out = output.empty() ? std::cout : file_out;
+  auto storage = type.make_storage(1);
+  void* message = storage->slot(0);
+  bool header_done = false;
+  std::size_t rows = 0;
+  for (const auto& m : contents.messages) {
+    if (m.channel_id != channel->id) continue;
+    try {
+      type.deserialize(m.data, message);
+    } catch (const std::runtime_error& e) {
+      fmt::print(stderr, "error: {}: message {} of '{}' does not decode: {}\n", file, rows,
+                 channel_name, e.what());
+      return kExitFailed;
+    }
+    const std::vector<cdr::Leaf> leaves = type.flatten(message, false);
+    const double t = static_cast<double>(m.log_time_ns) * 1e-9;
+    if (tum) {
+      // TUM: time tx ty tz qx qy qz qw. The ground plane is (x, z) with y down, and theta turns
+      // +x toward +z, which is a rotation of -theta about +y.
+      if (planar) {
+        const auto& pose = *static_cast<const PlanarPose*>(message);
+        out << fmt::format("{:.9f} {:.9f} 0 {:.9f} 0 {:.9f} 0 {:.9f}\n", t, pose.x_m, pose.z_m,
+                           std::sin(-pose.theta_rad / 2), std::cos(-pose.theta_rad / 2));
+      } else {
+        const auto& pose = *static_cast<const Pose3*>(message);
+        const auto& q = pose.orientation_wxyz;
+        out << fmt::format("{:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f}\n", t,
+                           pose.position_m[0], pose.position_m[1], pose.position_m[2], q[1], q[2],
+                           q[3], q[0]);
+      }
+    } else {
+      if (!header_done) {
+        out << "log_time_ns";
+        for (const auto& leaf : leaves)
+          out << ',' << leaf.path;
+        out << '\n';
+        header_done = true;
+      }
+      out << m.log_time_ns;
+      for (const auto& leaf : leaves)
+        out << ',' << fmt::format("{}", leaf.value);
+      out << '\n';
+    }
+    ++rows;
+  }
+  fmt::print(stderr, "exported {} messages of '{}'\n", rows, channel_name);
+  return contents.complete ? kExitOk : kExitLogIncomplete;
+}
+}  // namespace
+
+}  // namespace omniflow::cli

@@ -1,0 +1,112 @@
+// MCAP files (https://mcap.dev/spec): what `omniflow run --record` writes and `omniflow log`
+// and replay read. Only what omniflow needs: uncompressed chunks with CRCs, schemas and channels
+// up front (so a file cut short still names its channels), and a summary section (schemas,
+// channels, statistics, chunk indexes) at the end, so standard tools seek in it.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace omniflow::mcap {
+
+/// Writes one MCAP file with plain POSIX writes: a finished chunk is in the kernel's hands
+/// before the next begins, so a process killed at any point leaves every finished chunk
+/// readable. Not thread-safe: the recorder calls it from its one writer thread.
+class Writer final {
+ public:
+  struct Options {
+    std::size_t chunk_bytes = 1 << 20;  ///< A chunk is closed once its records exceed this.
+    std::string profile;                ///< Header profile ("" : none).
+    std::string library = "omniflow";
+  };
+
+  /// Creates (or truncates) the file. Throws std::runtime_error naming it and the cause.
+  Writer(const std::filesystem::path& file, Options options);
+  ~Writer();
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  std::uint16_t add_schema(const std::string& name, const std::string& encoding,
+                           const std::string& data);
+  std::uint16_t add_channel(std::uint16_t schema_id, const std::string& topic,
+                            const std::string& message_encoding,
+                            const std::map<std::string, std::string>& metadata);
+  void write_message(std::uint16_t channel_id, std::uint32_t sequence, std::uint64_t log_time_ns,
+                     std::uint64_t publish_time_ns, std::span<const std::uint8_t> data);
+  /// Closes the open chunk (if any) and hands it to the kernel.
+  void flush();
+  /// Writes the last chunk, Data End, the summary, the footer and the magic. Idempotent.
+  void close();
+
+  /// False once a write failed (disk full, I/O error); the reason is in error(). Later calls
+  /// write nothing.
+  bool ok() const { return error_.empty(); }
+  const std::string& error() const { return error_; }
+  std::uint64_t bytes_written() const { return offset_; }
+
+ private:
+  struct ChunkIndex {
+    std::uint64_t start_time, end_time, offset, length, uncompressed_size;
+  };
+  void write_raw(std::span<const std::uint8_t> bytes);
+  void write_record(std::uint8_t opcode, const std::vector<std::uint8_t>& body);
+
+  std::filesystem::path path_;
+  Options options_;
+  int fd_ = -1;
+  std::uint64_t offset_ = 0;
+  std::uint32_t data_crc_state_ = 0;  ///< Running CRC-32 of everything written so far.
+  bool closed_ = false;
+  std::string error_;
+  std::vector<std::vector<std::uint8_t>> schema_records_;
+  std::vector<std::vector<std::uint8_t>> channel_records_;
+  std::vector<std::uint8_t> chunk_;  ///< Records of the open chunk.
+  std::uint64_t chunk_start_ = 0, chunk_end_ = 0;
+  bool chunk_has_messages_ = false;
+  std::vector<ChunkIndex> chunk_indexes_;
+  std::map<std::uint16_t, std::uint64_t> channel_counts_;
+  std::uint64_t message_count_ = 0, first_time_ = 0, last_time_ = 0;
+};
+
+struct Schema {
+  std::uint16_t id = 0;
+  std::string name, encoding, data;
+};
+struct Channel {
+  std::uint16_t id = 0;
+  std::uint16_t schema_id = 0;
+  std::string topic, message_encoding;
+  std::map<std::string, std::string> metadata;
+};
+struct Message {
+  std::uint16_t channel_id = 0;
+  std::uint32_t sequence = 0;
+  std::uint64_t log_time_ns = 0;
+  std::uint64_t publish_time_ns = 0;
+  std::vector<std::uint8_t> data;
+};
+
+/// Everything readable in a file. A file cut short (a crash) or with a damaged chunk still
+/// yields every complete chunk; `problems` says what was lost and where.
+struct Contents {
+  std::map<std::uint16_t, Schema> schemas;
+  std::map<std::uint16_t, Channel> channels;
+  std::vector<Message> messages;  ///< In file order.
+  std::uint64_t chunks = 0;
+  std::uint64_t file_bytes = 0;
+  bool complete = false;  ///< Data End, footer and magic were found and every CRC held.
+  std::vector<std::string> problems;
+};
+
+/// Reads the data section record by record. Throws std::runtime_error (naming the file) only
+/// when nothing can be recovered: no such file, or not an MCAP file.
+Contents read(const std::filesystem::path& file);
+
+/// CRC-32 (IEEE 802.3, as MCAP and zlib use it).
+std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t previous = 0);
+
+}  // namespace omniflow::mcap

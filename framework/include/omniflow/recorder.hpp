@@ -1,0 +1,72 @@
+// The recorder: writes chosen channels of a running graph to an MCAP file, off the real-time
+// path. The scheduler thread only serialises each message into a pre-allocated ring (no
+// allocation, no lock, no system call); a writer thread drains the ring into chunks. A full
+// ring drops the message and counts it, and a failed write is reported: nothing is lost
+// silently.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "omniflow/graph.hpp"
+#include "omniflow/mcap.hpp"
+#include "omniflow/scheduler.hpp"
+
+namespace omniflow {
+
+class Recorder final : public MessageObserver {
+ public:
+  struct Options {
+    std::filesystem::path file;
+    /// Channel names ("node.port") to record; empty records every channel.
+    std::vector<std::string> channels;
+    std::size_t ring_bytes = std::size_t{64} << 20;
+    std::size_t chunk_bytes = std::size_t{1} << 20;
+    /// false: no writer thread; the ring is drained only by finish(). For tests that measure
+    /// the scheduler thread's side alone.
+    bool background_writer = true;
+  };
+
+  /// Opens the file and writes its schemas and channels. Throws std::invalid_argument for an
+  /// unknown channel name (listing the graph's channels) and std::runtime_error for I/O.
+  Recorder(const ResolvedGraph& graph, Options options);
+  ~Recorder() override;
+  Recorder(const Recorder&) = delete;
+  Recorder& operator=(const Recorder&) = delete;
+
+  /// Scheduler thread, at each commit: serialise into the ring, or count a drop.
+  void on_publish(int channel, std::int64_t time_ns, const void* message) override;
+  /// Drains the ring, closes the file. Call after the run; idempotent.
+  void finish();
+
+  std::uint64_t recorded() const { return recorded_.load(); }
+  std::uint64_t dropped() const { return dropped_.load(); }
+  /// Empty, or why the file is incomplete (a write failed).
+  std::string error() const;
+  std::uint64_t bytes_written() const;
+
+ private:
+  struct Entry;
+  void drain();
+  void writer_loop();
+
+  const ResolvedGraph& graph_;
+  std::vector<int> mcap_channel_;  ///< Per graph channel: MCAP channel id, or -1 if not recorded.
+  std::unique_ptr<mcap::Writer> writer_;
+  std::vector<std::uint8_t> ring_;
+  std::atomic<std::size_t> head_{0};  ///< Producer position (bytes written, unwrapped).
+  std::atomic<std::size_t> tail_{0};  ///< Consumer position.
+  std::atomic<bool> stopping_{false};
+  std::atomic<std::uint64_t> recorded_{0};
+  std::atomic<std::uint64_t> dropped_{0};
+  std::vector<std::uint32_t> sequence_;
+  std::thread thread_;
+  bool finished_ = false;
+};
+
+}  // namespace omniflow

@@ -1,0 +1,172 @@
+#include "omniflow/recorder.hpp"
+
+#include <time.h>
+
+#include <chrono>
+#include <cstring>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace omniflow {
+
+/// Ring layout of one message: this header, then the CDR bytes, padded to 8.
+struct Recorder::Entry {
+  std::uint32_t size;  ///< Bytes of payload; kWrap marks "continue at the ring's start".
+  std::uint16_t channel;
+  std::uint16_t reserved;
+  std::uint32_t sequence;  ///< Per recorded channel, from 1.
+  std::int64_t logical_ns;
+  std::int64_t capture_ns;
+};
+namespace {
+constexpr std::uint32_t kWrap = 0xFFFFFFFFU;
+std::size_t padded(std::size_t n) {
+  return (n + 7) / 8 * 8;
+}
+std::int64_t wall_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+}  // namespace
+
+Recorder::Recorder(const ResolvedGraph& graph, Options options) : graph_(graph) {
+  std::vector<bool> wanted(graph.channels.size(), options.channels.empty());
+  for (const std::string& name : options.channels) {
+    bool found = false;
+    for (std::size_t c = 0; c < graph.channels.size(); ++c) {
+      if (graph.channel_name(static_cast<int>(c)) == name) {
+        wanted[c] = true;
+        found = true;
+      }
+    }
+    if (!found) {
+      std::string known;
+      for (std::size_t c = 0; c < graph.channels.size(); ++c)
+        known += (c ? ", " : "") + graph.channel_name(static_cast<int>(c));
+      throw std::invalid_argument(
+          fmt::format("--record-channel {}: no such channel (the graph has: {})", name, known));
+    }
+  }
+  writer_ = std::make_unique<mcap::Writer>(
+      options.file, mcap::Writer::Options{options.chunk_bytes, "", "omniflow"});
+  std::map<std::string, std::uint16_t> schema_ids;
+  mcap_channel_.assign(graph.channels.size(), -1);
+  for (std::size_t c = 0; c < graph.channels.size(); ++c) {
+    if (!wanted[c]) continue;
+    const MessageTypeInfo& type = *graph.channels[c].type;
+    const std::string type_name(type.name);
+    auto it = schema_ids.find(type_name);
+    const std::string idl = type.idl_schema();
+    if (it == schema_ids.end()) {
+      it = schema_ids.emplace(type_name, writer_->add_schema(type.idl_type_name(), "omgidl", idl))
+               .first;
+    }
+    const ResolvedChannel& channel = graph.channels[c];
+    mcap_channel_[c] = writer_->add_channel(
+        it->second, graph.channel_name(static_cast<int>(c)), "cdr",
+        {{"omniflow.type", type_name},
+         {"omniflow.schema_hash", fmt::format("{:016x}", XXH3_64bits(idl.data(), idl.size()))},
+         {"omniflow.producer", graph.nodes[static_cast<std::size_t>(channel.producer)].name},
+         {"omniflow.port", channel.port}});
+  }
+  if (!writer_->ok()) throw std::runtime_error(writer_->error());
+  sequence_.assign(graph.channels.size(), 0);
+  ring_.assign(options.ring_bytes, 0);
+  if (options.background_writer) thread_ = std::thread([this] { writer_loop(); });
+}
+
+Recorder::~Recorder() {
+  finish();
+}
+
+void Recorder::on_publish(int channel, std::int64_t time_ns, const void* message) {
+  const int mcap_channel = mcap_channel_[static_cast<std::size_t>(channel)];
+  if (mcap_channel < 0) return;
+  const MessageTypeInfo& type = *graph_.channels[static_cast<std::size_t>(channel)].type;
+  const std::size_t payload = type.serialized_size(message);
+  const std::size_t need = sizeof(Entry) + padded(payload);
+  const std::size_t capacity = ring_.size();
+  const std::size_t head = head_.load(std::memory_order_relaxed);
+  const std::size_t tail = tail_.load(std::memory_order_acquire);
+  std::size_t position = head % capacity;
+  std::size_t skip = 0;
+  if (position + need > capacity) skip = capacity - position;  // no room before the end: wrap
+  if (need + skip + sizeof(Entry) > capacity - (head - tail)) {
+    dropped_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  if (skip > 0) {
+    if (skip >= sizeof(Entry)) {
+      Entry wrap{kWrap, 0, 0, 0, 0, 0};
+      std::memcpy(ring_.data() + position, &wrap, sizeof wrap);
+    }
+    position = 0;
+  }
+  const std::uint32_t sequence = ++sequence_[static_cast<std::size_t>(channel)];
+  Entry entry{static_cast<std::uint32_t>(payload),
+              static_cast<std::uint16_t>(mcap_channel),
+              0,
+              sequence,
+              time_ns,
+              wall_ns()};
+  std::memcpy(ring_.data() + position, &entry, sizeof entry);
+  type.serialize(message, ring_.data() + position + sizeof(Entry));
+  recorded_.fetch_add(1, std::memory_order_relaxed);
+  head_.store(head + skip + need, std::memory_order_release);
+}
+
+void Recorder::drain() {
+  const std::size_t capacity = ring_.size();
+  std::size_t tail = tail_.load(std::memory_order_relaxed);
+  const std::size_t head = head_.load(std::memory_order_acquire);
+  while (tail < head) {
+    std::size_t position = tail % capacity;
+    if (capacity - position < sizeof(Entry)) {  // too little room for a marker: implicit wrap
+      tail += capacity - position;
+      continue;
+    }
+    Entry entry;
+    std::memcpy(&entry, ring_.data() + position, sizeof entry);
+    if (entry.size == kWrap) {
+      tail += capacity - position;
+      continue;
+    }
+    // Logical time is the log time (the timeline tools show); capture time is the publish time.
+    writer_->write_message(entry.channel, entry.sequence,
+                           static_cast<std::uint64_t>(entry.logical_ns),
+                           static_cast<std::uint64_t>(entry.capture_ns),
+                           {ring_.data() + position + sizeof(Entry), entry.size});
+    tail += sizeof(Entry) + padded(entry.size);
+    tail_.store(tail, std::memory_order_release);
+  }
+  tail_.store(tail, std::memory_order_release);
+}
+
+void Recorder::writer_loop() {
+  while (!stopping_.load(std::memory_order_acquire)) {
+    drain();
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  drain();
+}
+
+void Recorder::finish() {
+  if (finished_) return;
+  finished_ = true;
+  stopping_.store(true, std::memory_order_release);
+  if (thread_.joinable()) thread_.join();
+  drain();
+  writer_->close();
+}
+
+std::string Recorder::error() const {
+  return writer_->error();
+}
+
+std::uint64_t Recorder::bytes_written() const {
+  return writer_->bytes_written();
+}
+
+}  // namespace omniflow
