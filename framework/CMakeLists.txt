@@ -15,6 +15,7 @@ add_library(omniflow_framework STATIC
   src/mcap.cpp
   src/message_types.cpp
   src/recorder.cpp
+  src/replay.cpp
   src/plugin_registry.cpp
   src/scheduler.cpp)
 find_package(Boost 1.74 REQUIRED)  # header-only Boost.CRC for MCAP

@@ -50,10 +50,12 @@ nodes:
       first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
       max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
 
+  # The simulated robot stands for the hardware: replay feeds its outputs from the log.
   - name: robot
     plugin: robot_sim
     rate_hz: 1000
     deadline_s: 0
+    source: true
     params:
       wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
       center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}

@@ -27,6 +27,9 @@ omniflow_framework_test(test_cli)
 omniflow_framework_test(test_histogram)
 omniflow_framework_test(test_omni_kinematics)
 omniflow_framework_test(test_recording)
+omniflow_framework_test(test_replay)
+add_dependencies(test_replay omniflow_map_server omniflow_mission omniflow_planner
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow)
 add_dependencies(test_recording omniflow_map_server omniflow_mission omniflow_planner
   omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow)
 # The default graph end to end; it needs the navigation plugins built.

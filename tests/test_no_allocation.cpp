@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include "graph_harness.hpp"
+#include "omniflow/recorder.hpp"
 
 namespace {
 std::atomic<bool> g_counting{false};
@@ -114,4 +115,38 @@ TEST_CASE("the navigation loop allocates nothing while the robot drives a plan")
         {"scheduler.threads=" + std::to_string(threads), "mission.report_png=''"});
     CHECK(count_allocations(std::move(graph), errors, 1000) == 0);
   }
+}
+
+TEST_CASE("recording allocates nothing on the scheduler thread") {
+  // The writer thread is left out (drained after the count), so what is measured is exactly
+  // the real-time side: serialising every message of every channel into the ring.
+  std::string errors;
+  auto graph = omniflow::testing::resolve_file(
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml", errors,
+      {"scheduler.threads=1", "mission.report_png=''"});
+  INFO(errors);
+  REQUIRE(graph);
+  omniflow::Scheduler scheduler(std::move(*graph));
+  const auto file = omniflow::testing::make_temp_dir("record-alloc") / "run.mcap";
+  omniflow::Recorder::Options options;
+  options.file = file;
+  options.ring_bytes = std::size_t{256} << 20;
+  options.background_writer = false;
+  omniflow::Recorder recorder(scheduler.graph(), options);
+  scheduler.set_observer(&recorder);
+  REQUIRE(scheduler.configure().is_ok());
+  REQUIRE(scheduler.start().is_ok());
+  for (int i = 0; i < 1000; ++i)
+    REQUIRE(scheduler.step());
+  g_allocations = 0;
+  g_counting = true;
+  for (int i = 0; i < 3000; ++i)
+    REQUIRE(scheduler.step());
+  g_counting = false;
+  CHECK(g_allocations.load() == 0);
+  REQUIRE(scheduler.stop().is_ok());
+  recorder.finish();
+  CHECK(recorder.dropped() == 0);
+  CHECK(recorder.recorded() > 4000 * 4);
+  CHECK(recorder.error().empty());
 }

@@ -11,11 +11,13 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <CLI/CLI.hpp>
 
 #include "log_commands.hpp"
 #include "omniflow/graph.hpp"
 #include "omniflow/recorder.hpp"
+#include "omniflow/replay.hpp"
 #include "omniflow/scheduler.hpp"
 #include "omniflow/version.hpp"
 
@@ -30,6 +32,7 @@ enum ExitCode : int {
   kExitGraphInvalid = 3,
   kExitInternal = 4,
   kExitLogIncomplete = 5,
+  kExitReplayDiffers = 6,
 };
 
 std::atomic<bool> g_stop_requested{false};
@@ -284,8 +287,15 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
   std::unique_ptr<Recorder> recorder;
   if (!record.file.empty()) {
     try {
-      recorder = std::make_unique<Recorder>(scheduler.graph(),
-                                            Recorder::Options{record.file, record.channels});
+      Recorder::Options options;
+      options.file = record.file;
+      options.channels = record.channels;
+      std::string joined;
+      for (const auto& o : overrides)
+        joined += (joined.empty() ? "" : "\n") + o;
+      options.run_metadata = {{"graph", std::filesystem::absolute(file).string()},
+                              {"overrides", joined}};
+      recorder = std::make_unique<Recorder>(scheduler.graph(), options);
     } catch (const std::exception& e) {
       fmt::print(stderr, "error: {}\n", e.what());
       return std::string_view(e.what()).find("no such channel") != std::string_view::npos
@@ -354,6 +364,91 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
   return kExitOk;
 }
 
+int command_replay(const std::string& log_file, std::string graph_file,
+                   const std::vector<std::string>& user_overrides, bool verify) {
+  std::shared_ptr<mcap::Contents> log;
+  try {
+    log = std::make_shared<mcap::Contents>(mcap::read(log_file));
+  } catch (const std::runtime_error& e) {
+    fmt::print(stderr, "error: {}\n", e.what());
+    return kExitRunFailed;
+  }
+  for (const auto& problem : log->problems)
+    fmt::print(stderr, "WARNING: {}: {}\n", log_file, problem);
+  if (!log->complete) {
+    fmt::print(stderr, "WARNING: {}: replaying the {} messages recovered from an incomplete log\n",
+               log_file, log->messages.size());
+  }
+  std::vector<std::string> overrides;
+  const auto run = log->metadata.find("omniflow.run");
+  if (graph_file.empty()) {
+    if (run == log->metadata.end() || run->second.count("graph") == 0) {
+      fmt::print(stderr, "error: {}: the log does not say which graph recorded it; give --graph\n",
+                 log_file);
+      return kExitUsage;
+    }
+    graph_file = run->second.at("graph");
+  }
+  if (run != log->metadata.end() && run->second.count("overrides") != 0) {
+    // The recording's overrides first, so the user's --set can change them.
+    std::string recorded = run->second.at("overrides");
+    for (std::size_t start = 0; start < recorded.size();) {
+      const auto end = std::min(recorded.find('\n', start), recorded.size());
+      if (end > start) overrides.push_back(recorded.substr(start, end - start));
+      start = end + 1;
+    }
+  }
+  overrides.insert(overrides.end(), user_overrides.begin(), user_overrides.end());
+  std::unique_ptr<PluginRegistry> registry;
+  auto graph = load_checked(graph_file, overrides, registry);
+  if (!graph) return kExitGraphInvalid;
+  install_signal_handlers();
+  ReplayResult result;
+  try {
+    Replay replay(std::move(*graph), log, verify);
+    result = replay.run(&g_stop_requested);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "error: replay of {}: {}\n", log_file, e.what());
+    return kExitRunFailed;
+  }
+  const double logical = static_cast<double>(result.logical_ns) * 1e-9;
+  fmt::print(
+      "replay: {:.3f} s of logical time in {:.3f} s ({:.0f}x real time); sources from the "
+      "log: {}\n",
+      logical, result.wall_s, logical / std::max(result.wall_s, 1e-9),
+      fmt::join(result.sources, ", "));
+  if (!verify) return kExitOk;
+  std::size_t identical = 0, differing = 0, unverified = 0;
+  for (const auto& c : result.channels) {
+    if (!c.verified) {
+      ++unverified;
+      continue;
+    }
+    if (c.differing == 0 && c.recorded == c.replayed) {
+      ++identical;
+      continue;
+    }
+    ++differing;
+    fmt::print(
+        "  DIFFERS  {:<28} {} of {} messages differ (replayed {}); first at {:.3f} s, "
+        "message {}: {}\n",
+        c.channel, c.differing + (c.recorded > c.replayed ? c.recorded - c.replayed : 0),
+        c.recorded, c.replayed, c.first ? static_cast<double>(c.first->time_ns) * 1e-9 : 0.0,
+        c.first ? c.first->index : 0, c.first ? c.first->what : "message counts differ");
+  }
+  fmt::print(
+      "verify: {} channels identical, {} differ, {} not compared (sources or not "
+      "recorded)\n",
+      identical, differing, unverified);
+  if (const auto first = result.first_divergence()) {
+    const auto dot = first->channel.find('.');
+    fmt::print("first divergence: node '{}', port '{}', at {:.3f} s (message {}): {}\n",
+               first->channel.substr(0, dot), first->channel.substr(dot + 1),
+               static_cast<double>(first->time_ns) * 1e-9, first->index, first->what);
+  }
+  return result.identical() ? kExitOk : kExitReplayDiffers;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -363,7 +458,7 @@ int main(int argc, char** argv) {
       "Exit codes: 0 success (including a clean stop on Ctrl-C/SIGTERM), 1 the run failed "
       "(a node failed, or a deadline-miss policy stopped it), 2 usage error, 3 the graph is "
       "invalid, 4 internal error, 5 the log is incomplete or damaged (what was readable is "
-      "shown).");
+      "shown), 6 replay --verify found a difference.");
 
   std::string graph_file;
   std::vector<std::string> sets;
@@ -419,6 +514,17 @@ int main(int argc, char** argv) {
   graph->add_flag("--dot", dot, "Graphviz dot output (the only format so far)");
   graph->add_option("--set", sets, "Override: node.param=value or scheduler.key=value");
 
+  auto* replay =
+      app.add_subcommand("replay", "Replay a recording, recomputing all but its sources");
+  std::string replay_log;
+  bool verify = false;
+  replay->add_option("log", replay_log, "MCAP file written by run --record")->required();
+  replay->add_option("--graph", graph_file, "Graph to replay through (default: the recorded one)");
+  replay->add_option("--set", sets, "Override: node.param=value or scheduler.key=value");
+  replay->add_option("--threads", threads, "Total threads, including the control loop");
+  replay->add_flag("--verify", verify,
+                   "Compare every recomputed message with the recording, bit for bit");
+
   auto* version = app.add_subcommand("version", "Print the version");
 
   try {
@@ -432,6 +538,7 @@ int main(int argc, char** argv) {
     const auto overrides = collect_overrides(sets, duration, threads, mode);
     if (*run) return command_run(graph_file, overrides, quiet, digest, record);
     if (*log_info) return cli::log_info(log_file);
+    if (*replay) return command_replay(replay_log, graph_file, overrides, verify);
     if (*log_export) return cli::log_export(log_file, export_channel, export_tum, export_output);
     if (*check) return command_check(graph_file, overrides);
     if (*graph) return command_graph(graph_file, overrides);

@@ -241,7 +241,7 @@ class Parser final {
       for_each_entry(
           entry, "node",
           {"name", "plugin", "rate_hz", "trigger", "deadline_s", "group", "thread", "on_miss",
-           "on_failure", "params"},
+           "on_failure", "source", "params"},
           [&](const std::string& key, const YAML::Node& v) {
             if (key == "name") {
               has_name = read(v, key, node.name, "a node name");
@@ -267,6 +267,8 @@ class Parser final {
               if (read(v, key, deadline, "a duration in seconds")) node.deadline_s = deadline;
             } else if (key == "group" || key == "thread") {
               read(v, key, node.group, "a group name");
+            } else if (key == "source") {
+              read(v, key, node.source, "true or false");
             } else if (key == "on_miss") {
               std::string policy;
               if (!read(v, key, policy, "skip, hold or stop")) return;
@@ -691,6 +693,7 @@ class Resolver final {
     ResolvedNode& out = at(nodes_, index);
     out.name = spec.name;
     out.group = spec.group;
+    out.source = spec.source;
     out.on_miss = spec.on_miss;
     out.on_failure = spec.on_failure;
     out.seed = splitmix64(scheduler().seed ^ XXH3_64bits(spec.name.data(), spec.name.size()));

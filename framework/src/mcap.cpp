@@ -24,6 +24,7 @@ enum Opcode : std::uint8_t {
   kMessage = 0x05,
   kChunk = 0x06,
   kChunkIndex = 0x08,
+  kMetadata = 0x0C,
   kStatistics = 0x0B,
   kSummaryOffset = 0x0E,
   kDataEnd = 0x0F,
@@ -172,6 +173,20 @@ std::uint16_t Writer::add_channel(std::uint16_t schema_id, const std::string& to
   channel_records_.push_back(body.out);
   write_record(kChannel, body.out);
   return id;
+}
+
+void Writer::add_metadata(const std::string& name,
+                          const std::map<std::string, std::string>& values) {
+  Bytes body;
+  body.string(name);
+  Bytes entries;
+  for (const auto& [key, value] : values) {
+    entries.string(key);
+    entries.string(value);
+  }
+  body.put(static_cast<std::uint32_t>(entries.out.size()));
+  body.raw(entries.out);
+  write_record(kMetadata, body.out);
 }
 
 void Writer::write_message(std::uint16_t channel_id, std::uint32_t sequence,
@@ -334,6 +349,17 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
       if (c.ok && m.ok) out.channels[ch.id] = ch;
       break;
     }
+    case kMetadata: {
+      const std::string name = c.string();
+      Cursor m{c.take(c.get<std::uint32_t>())};
+      std::map<std::string, std::string> values;
+      while (m.ok && m.at < m.in.size()) {
+        std::string key = m.string();
+        values[key] = m.string();
+      }
+      if (c.ok && m.ok) out.metadata[name] = values;
+      break;
+    }
     case kMessage: {
       Message m;
       m.channel_id = c.get<std::uint16_t>();
@@ -347,7 +373,7 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
     }
     case kChunk: {
       if (in_chunk) break;
-      c.get<std::uint64_t>();
+      const auto start_time = c.get<std::uint64_t>();
       c.get<std::uint64_t>();
       const auto uncompressed_size = c.get<std::uint64_t>();
       const auto expected_crc = c.get<std::uint32_t>();
@@ -355,6 +381,7 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
       const auto records = c.take(c.get<std::uint64_t>());
       if (!c.ok) {
         out.problems.push_back(fmt::format("chunk at byte {} is malformed: skipped", at));
+        out.whole_until_ns = std::min(out.whole_until_ns, start_time);
         break;
       }
       if (!compression.empty()) {
@@ -362,12 +389,14 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
             fmt::format("chunk at byte {} is compressed with '{}', which this reader does not "
                         "support: skipped",
                         at, compression));
+        out.whole_until_ns = std::min(out.whole_until_ns, start_time);
         break;
       }
       if (records.size() != uncompressed_size ||
           (expected_crc != 0 && crc32(records) != expected_crc)) {
         out.problems.push_back(
             fmt::format("chunk at byte {} fails its CRC (damaged): its messages are skipped", at));
+        out.whole_until_ns = std::min(out.whole_until_ns, start_time);
         break;
       }
       ++out.chunks;
@@ -442,6 +471,13 @@ Contents read(const std::filesystem::path& file) {
   }
   if (!data_end && out.problems.empty()) {
     out.problems.push_back("the file ends without a Data End record (cut short between records)");
+  }
+  if (!data_end) {
+    // Cut short: the last instant may have been split between the last chunk and a lost one.
+    std::uint64_t last = 0;
+    for (const auto& m : out.messages)
+      last = std::max(last, m.log_time_ns);
+    out.whole_until_ns = std::min(out.whole_until_ns, last);
   }
   const bool tail_ok =
       bytes.size() >= 2 * sizeof kMagic &&

@@ -65,6 +65,8 @@ struct NodeSpec {
   std::string group;
   MissPolicy on_miss = MissPolicy::kSkip;
   FailurePolicy on_failure = FailurePolicy::kStopGraph;
+  /// Stands for the world (hardware or a simulator): replay feeds its outputs from the log.
+  bool source = false;
   std::map<std::string, ParamSetting> params;
 };
 
@@ -122,6 +124,7 @@ struct ResolvedNode {
   MissPolicy on_miss = MissPolicy::kSkip;
   FailurePolicy on_failure = FailurePolicy::kStopGraph;
   std::uint64_t seed = 0;
+  bool source = false;                ///< Marked `source: true` (see NodeSpec::source).
   std::vector<ResolvedInput> inputs;  ///< Declared inputs, in declaration order.
   std::vector<int> outputs;           ///< Channel of each declared output, in declaration order.
   std::vector<const PortDecl*> output_declarations;

@@ -35,6 +35,8 @@ class Writer final {
   std::uint16_t add_channel(std::uint16_t schema_id, const std::string& topic,
                             const std::string& message_encoding,
                             const std::map<std::string, std::string>& metadata);
+  /// A Metadata record (name and key-value pairs), in the data section.
+  void add_metadata(const std::string& name, const std::map<std::string, std::string>& values);
   void write_message(std::uint16_t channel_id, std::uint32_t sequence, std::uint64_t log_time_ns,
                      std::uint64_t publish_time_ns, std::span<const std::uint8_t> data);
   /// Closes the open chunk (if any) and hands it to the kernel.
@@ -95,10 +97,14 @@ struct Message {
 struct Contents {
   std::map<std::uint16_t, Schema> schemas;
   std::map<std::uint16_t, Channel> channels;
-  std::vector<Message> messages;  ///< In file order.
+  std::vector<Message> messages;                                       ///< In file order.
+  std::map<std::string, std::map<std::string, std::string>> metadata;  ///< By record name.
   std::uint64_t chunks = 0;
   std::uint64_t file_bytes = 0;
   bool complete = false;  ///< Data End, footer and magic were found and every CRC held.
+  /// When data was lost (a cut, a damaged chunk): the log time from which the streams may have
+  /// gaps. Everything strictly before it is whole. UINT64_MAX when nothing was lost.
+  std::uint64_t whole_until_ns = UINT64_MAX;
   std::vector<std::string> problems;
 };
 

@@ -223,6 +223,11 @@ class ConfigureContext {
   Output<T> output(std::string_view port) {
     return Output<T>(bind_output(port, T::kTypeName));
   }
+  /// Type-erased binding for framework nodes that handle every message type alike (replay).
+  /// Plugins use output<T>().
+  OutputBinding* output_binding(std::string_view port, std::string_view type_name) {
+    return bind_output(port, type_name);
+  }
 
  protected:
   virtual const InputBinding* bind_input(std::string_view port, std::string_view type) = 0;

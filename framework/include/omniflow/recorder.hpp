@@ -8,6 +8,7 @@
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 #include <thread>
@@ -30,6 +31,9 @@ class Recorder final : public MessageObserver {
     /// false: no writer thread; the ring is drained only by finish(). For tests that measure
     /// the scheduler thread's side alone.
     bool background_writer = true;
+    /// Written as the MCAP metadata record "omniflow.run" (graph file, overrides), so that
+    /// `omniflow replay` can rebuild the graph without being told.
+    std::map<std::string, std::string> run_metadata;
   };
 
   /// Opens the file and writes its schemas and channels. Throws std::invalid_argument for an
