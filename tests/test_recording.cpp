@@ -8,7 +8,9 @@
 #include <fcntl.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <fstream>
+#include <map>
 #include <thread>
 
 #include <fmt/format.h>
@@ -157,7 +159,7 @@ TEST_CASE("a recorded tour holds every channel, with the streams the run produce
   CHECK(run_cli("log export " + file.string() + " --channel robot.pose_sensor --tum", out) == 0);
   CHECK_THAT(out, Catch::Contains("0.000000000 2."));
   CHECK(run_cli("log export " + file.string() + " --channel controller.status", out) == 0);
-  CHECK_THAT(out, Catch::StartsWith("log_time_ns,header.stamp_ns,header.sequence"));
+  CHECK_THAT(out, Catch::StartsWith("log_time_ns,header.stamp_ns,header.sequence_number"));
   CHECK(run_cli("log export " + file.string() + " --channel nowhere.port", out) == 1);
   CHECK_THAT(out, Catch::Contains("no channel 'nowhere.port' (the log has: map.grid"));
   CHECK(run_cli("log export " + file.string() + " --channel controller.status --tum", out) == 1);
@@ -274,4 +276,42 @@ TEST_CASE("after kill -9 mid-run every finished chunk is readable") {
     auto storage = type->make_storage(1);
     REQUIRE_NOTHROW(type->deserialize(m.data, storage->slot(0)));
   }
+}
+
+TEST_CASE("Foxglove's own MCAP and CDR libraries index and decode the log") {
+  // An independent reader: @mcap/core's indexed reader (footer, summary, chunk and message
+  // indexes, CRCs) and @foxglove/omgidl-serialization decoding with the schemas in the file.
+  if (std::system("command -v node > /dev/null && command -v npm > /dev/null") != 0) {
+    WARN("node and npm are not installed: the conformance check did not run");
+    return;
+  }
+  const auto dir = omniflow::testing::make_temp_dir("conformance");
+  const auto source = std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "tests/conformance";
+  std::filesystem::copy_file(source / "package.json", dir / "package.json");
+  std::filesystem::copy_file(source / "read_mcap.mjs", dir / "read_mcap.mjs");
+  REQUIRE(std::system(("cd " + dir.string() +
+                       " && npm install --no-audit --no-fund --loglevel=error > npm.log 2>&1")
+                          .c_str()) == 0);
+  const auto file = record_tour("conformance", 3);
+  const auto json = dir / "out.json";
+  REQUIRE(std::system(("node " + (dir / "read_mcap.mjs").string() + " " + file.string() + " > " +
+                       json.string() + " 2> " + (dir / "node.log").string())
+                          .c_str()) == 0);
+  std::ifstream in(json);
+  const std::string out((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto log = omniflow::mcap::read(file);
+  std::map<std::uint16_t, std::size_t> counts;
+  for (const auto& m : log.messages)
+    ++counts[m.channel_id];
+  CHECK_THAT(out, Catch::Contains(fmt::format("\"chunks\":{}", log.chunks)));
+  for (const auto& [id, channel] : log.channels) {
+    if (counts[id] == 0) continue;  // no message, no entry
+    INFO(channel.topic);
+    CHECK_THAT(out,
+               Catch::Contains(fmt::format("\"{}\":{{\"count\":{},", channel.topic, counts[id])));
+  }
+  // Decoded by the IDL alone: the robot starts at (2.0, 1.5) facing +x.
+  CHECK_THAT(out, Catch::Contains("\"robot.true_pose\":{\"count\":3000,\"first\":{\"header\":{"
+                                  "\"stamp_ns\":\"0\",\"sequence_number\":0,\"frame\":1},\"x_m\":2,"
+                                  "\"z_m\":1.5,\"theta_rad\":0}"));
 }

@@ -117,7 +117,7 @@ TEST_CASE("a robot that strays from its plan asks for a new one, and the mission
   CHECK(paths.size() >= status.back().replan_requests);
   CHECK(paths.size() <= status.back().replan_requests + 1);
   for (std::size_t k = 1; k < paths.size(); ++k) {
-    CHECK(paths[k].header.sequence == paths[k - 1].header.sequence + 1);
+    CHECK(paths[k].header.sequence_number == paths[k - 1].header.sequence_number + 1);
     CHECK(paths[k].status == omniflow::PathStatus::kValid);
   }
   // After each request the robot stands still until the new plan arrives, then tracks again.

@@ -23,6 +23,7 @@ enum Opcode : std::uint8_t {
   kChannel = 0x04,
   kMessage = 0x05,
   kChunk = 0x06,
+  kMessageIndex = 0x07,
   kChunkIndex = 0x08,
   kMetadata = 0x0C,
   kStatistics = 0x0B,
@@ -204,6 +205,7 @@ void Writer::write_message(std::uint16_t channel_id, std::uint32_t sequence,
   last_time_ = std::max(last_time_, log_time_ns);
   ++message_count_;
   ++channel_counts_[channel_id];
+  chunk_messages_[channel_id].emplace_back(log_time_ns, chunk_.size());
   Bytes head;
   head.put(kMessage);
   head.put(static_cast<std::uint64_t>(2 + 4 + 8 + 8 + data.size()));
@@ -228,7 +230,23 @@ void Writer::flush() {
   body.raw(chunk_);
   const std::uint64_t at = offset_;
   write_record(kChunk, body.out);
-  chunk_indexes_.push_back({chunk_start_, chunk_end_, at, offset_ - at, chunk_.size()});
+  ChunkIndex index{chunk_start_, chunk_end_, at, offset_ - at, chunk_.size(), {}, 0};
+  // Message Index records, one per channel, right after their chunk: indexed readers need them.
+  const std::uint64_t indexes_start = offset_;
+  for (const auto& [channel, entries] : chunk_messages_) {
+    Bytes record;
+    record.put(channel);
+    record.put(static_cast<std::uint32_t>(entries.size() * 16));
+    for (const auto& [time, position] : entries) {
+      record.put(time);
+      record.put(position);
+    }
+    index.message_index_offsets[channel] = offset_;
+    write_record(kMessageIndex, record.out);
+  }
+  index.message_index_length = offset_ - indexes_start;
+  chunk_indexes_.push_back(std::move(index));
+  chunk_messages_.clear();
   chunk_.clear();
   chunk_has_messages_ = false;
 }
@@ -282,8 +300,12 @@ void Writer::close() {
     index.put(c.end_time);
     index.put(c.offset);
     index.put(c.length);
-    index.put(std::uint32_t{0});  // no message index records
-    index.put(std::uint64_t{0});
+    index.put(static_cast<std::uint32_t>(c.message_index_offsets.size() * 10));
+    for (const auto& [channel, offset] : c.message_index_offsets) {
+      index.put(channel);
+      index.put(offset);
+    }
+    index.put(c.message_index_length);
     index.string("");
     index.put(c.uncompressed_size);  // compressed size = uncompressed: no compression
     index.put(c.uncompressed_size);

@@ -43,7 +43,7 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"collisions", PortDirection::kInput, omniflow::Scalar::kTypeName, false,
      "Collision count from the simulator"},
     {"goal", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
-     "Current goal, world frame; header.sequence numbers each request"},
+     "Current goal, world frame; header.sequence_number numbers each request"},
 };
 
 enum class Outcome { kPending, kReached, kUnreachable, kTimedOut, kTooManyReplans };
@@ -171,7 +171,7 @@ class Mission final : public omniflow::Node {
   }
 
   void take_path(const omniflow::Path& path) {
-    if (path.header.sequence != request_sequence_) return;  // an answer to an older request
+    if (path.header.sequence_number != request_sequence_) return;  // an answer to an older request
     path_answered_ = true;
     path_.clear();
     if (path.status != omniflow::PathStatus::kValid) return;

@@ -89,7 +89,7 @@ class OmniController final : public omniflow::Node {
     omniflow::control::PathTracker& tracker = *tracker_;
     if (path_in_.fresh()) {
       const omniflow::Path& path = *path_in_.get();
-      path_sequence_ = path.header.sequence;
+      path_sequence_ = path.header.sequence_number;
       if (path.status == omniflow::PathStatus::kValid) {
         tracker.set_path(path.waypoints);
       } else {

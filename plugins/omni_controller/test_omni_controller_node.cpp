@@ -40,7 +40,8 @@ TEST_CASE("the controller turns its twist into eq. 6 wheel speeds and reports th
   const auto& status = outcome.tracking.at("controller.status");
   REQUIRE(commands.size() == 20);
   CHECK(status.back().state == omniflow::TrackingState::kTranslating);
-  CHECK(status.back().path_sequence == outcome.paths.at("planner.path").back().header.sequence);
+  CHECK(status.back().path_sequence ==
+        outcome.paths.at("planner.path").back().header.sequence_number);
   // The robot stands on O_0, its own cell centre, facing +x: it passes O_0 and heads for O_1
   // along +x at kp1 = 0.3 m/s.
   const omniflow::OmniKinematics kinematics(0.05, 0.20);

@@ -78,7 +78,7 @@ class Planner final : public omniflow::Node {
     if (goal == nullptr) return omniflow::Status::ok();
     omniflow::Path& path = path_out_.write();
     // The path carries the goal's sequence, so whoever asked can tell which request it answers.
-    path.header = {context.time_ns, goal->header.sequence, omniflow::Frame::kWorld};
+    path.header = {context.time_ns, goal->header.sequence_number, omniflow::Frame::kWorld};
     path.waypoints.clear();
     path.length_m = 0.0;
     if (pose == nullptr) {

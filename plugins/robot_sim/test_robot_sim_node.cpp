@@ -22,7 +22,7 @@ nodes:
   for (std::size_t k = 0; k < sensor.size(); ++k) {
     const auto expected_ms = static_cast<std::int64_t>(std::ceil(k * 1000.0 / 60.0 - 1e-9));
     CHECK(sensor[k].header.stamp_ns == expected_ms * 1'000'000);
-    CHECK(sensor[k].header.sequence == k);
+    CHECK(sensor[k].header.sequence_number == k);
   }
   // No command: the robot stands still, and the sensor scatters around it by about 1 cm.
   CHECK(truth.back().x_m == 1.0);

@@ -11,7 +11,7 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"address", PortDirection::kOutput, omniflow::Scalar::kTypeName, false,
      "Address of the pixel buffer"},
     {"frame_index", PortDirection::kOutput, omniflow::Scalar::kTypeName, false,
-     "header.sequence of the image"},
+     "header.sequence_number of the image"},
 };
 
 class ImageProbe final : public omniflow::Node {
@@ -28,7 +28,7 @@ class ImageProbe final : public omniflow::Node {
     address_.write() = {{context.time_ns, 0, omniflow::Frame::kUnspecified},
                         static_cast<double>(reinterpret_cast<std::uintptr_t>(image->data.data()))};
     frame_.write() = {{context.time_ns, 0, omniflow::Frame::kUnspecified},
-                      static_cast<double>(image->header.sequence)};
+                      static_cast<double>(image->header.sequence_number)};
     return omniflow::Status::ok();
   }
 

@@ -79,7 +79,7 @@ class Capture final : public MessageObserver {
     if (graph_.channels[static_cast<std::size_t>(channel)].type->name == Scalar::kTypeName) {
       const auto& scalar = *static_cast<const Scalar*>(message);
       outcome_.scalars[graph_.channel_name(channel)].push_back(
-          {time_ns, scalar.header.stamp_ns, scalar.header.sequence, scalar.value});
+          {time_ns, scalar.header.stamp_ns, scalar.header.sequence_number, scalar.value});
     }
   }
   template <class T>

@@ -53,6 +53,8 @@ class Writer final {
  private:
   struct ChunkIndex {
     std::uint64_t start_time, end_time, offset, length, uncompressed_size;
+    std::map<std::uint16_t, std::uint64_t> message_index_offsets;
+    std::uint64_t message_index_length;
   };
   void write_raw(std::span<const std::uint8_t> bytes);
   void write_record(std::uint8_t opcode, const std::vector<std::uint8_t>& body);
@@ -67,6 +69,8 @@ class Writer final {
   std::vector<std::vector<std::uint8_t>> schema_records_;
   std::vector<std::vector<std::uint8_t>> channel_records_;
   std::vector<std::uint8_t> chunk_;  ///< Records of the open chunk.
+  /// Per channel, (log time, offset in chunk_) of each message: the chunk's Message Index.
+  std::map<std::uint16_t, std::vector<std::pair<std::uint64_t, std::uint64_t>>> chunk_messages_;
   std::uint64_t chunk_start_ = 0, chunk_end_ = 0;
   bool chunk_has_messages_ = false;
   std::vector<ChunkIndex> chunk_indexes_;

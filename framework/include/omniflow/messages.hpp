@@ -31,13 +31,13 @@ std::string_view to_string(Frame frame);
 struct Header {
   static constexpr std::string_view kIdlName = "Header";
   std::int64_t stamp_ns = 0;
-  std::uint32_t sequence = 0;
+  std::uint32_t sequence_number = 0;  ///< Not "sequence": that is an IDL keyword.
   Frame frame = Frame::kUnspecified;
 
   template <class Visitor>
   void visit(Visitor&& v) const {
     v("stamp_ns", stamp_ns);
-    v("sequence", sequence);
+    v("sequence_number", sequence_number);
     v("frame", frame);
   }
 };
@@ -239,7 +239,7 @@ enum class PathStatus : std::uint8_t {
 };
 
 /// A planned path of metric waypoints in the world frame (cell centres for grid plans).
-/// header.sequence is the sequence number of the goal request it answers.
+/// header.sequence_number is the sequence number of the goal request it answers.
 struct Path {
   static constexpr std::string_view kTypeName = "omniflow.Path";
   Header header;
@@ -287,7 +287,7 @@ struct TrackingStatus {
   static constexpr std::string_view kTypeName = "omniflow.TrackingStatus";
   Header header;
   TrackingState state = TrackingState::kIdle;
-  std::uint32_t path_sequence = 0;    ///< header.sequence of the path being tracked.
+  std::uint32_t path_sequence = 0;    ///< header.sequence_number of the path being tracked.
   std::uint32_t waypoint_index = 0;   ///< i: index of the target O_i in that path.
   std::uint32_t replan_requests = 0;  ///< Count since start; a new request increments it.
   double distance_to_target_m = 0.0;  ///< From the estimated position to O_i.
