@@ -315,3 +315,46 @@ TEST_CASE("Foxglove's own MCAP and CDR libraries index and decode the log") {
                                   "\"stamp_ns\":\"0\",\"sequence_number\":0,\"frame\":1},\"x_m\":2,"
                                   "\"z_m\":1.5,\"theta_rad\":0}"));
 }
+
+TEST_CASE("a full ring and a full disk are counted and reported, never silent") {
+  // A 64 KiB ring that nobody drains during the run: the map alone nearly fills it.
+  std::string errors;
+  auto graph = omniflow::testing::resolve_file(kGraph, errors, {"mission.report_png=''"});
+  REQUIRE(graph);
+  omniflow::Scheduler scheduler(std::move(*graph));
+  omniflow::Recorder::Options options;
+  options.file = omniflow::testing::make_temp_dir("ring") / "small.mcap";
+  options.ring_bytes = 64 << 10;
+  options.background_writer = false;
+  omniflow::Recorder recorder(scheduler.graph(), options);
+  scheduler.set_observer(&recorder);
+  REQUIRE(scheduler.configure().is_ok());
+  REQUIRE(scheduler.start().is_ok());
+  for (int i = 0; i < 500; ++i)
+    REQUIRE(scheduler.step());
+  REQUIRE(scheduler.stop().is_ok());
+  recorder.finish();
+  CHECK(recorder.dropped() > 0);
+  CHECK(recorder.recorded() > 0);
+  const auto log = omniflow::mcap::read(options.file);
+  CHECK(log.complete);
+  CHECK(log.messages.size() == recorder.recorded());  // what was kept is all there
+
+  std::string out;
+  CHECK(run_cli(fmt::format("run -q {} --duration 1 --record /dev/full", kGraph.string()), out) ==
+        1);
+  CHECK_THAT(out, Catch::Contains("/dev/full: write failed"));
+  CHECK_THAT(out, Catch::Contains("No space left on device"));
+}
+
+TEST_CASE("the committed IDL file is what the message types generate") {
+  // DDS tools (idlc) compile framework/idl/omniflow.idl; after a change to messages.hpp,
+  // regenerate it with `build/bin/omniflow idl > framework/idl/omniflow.idl`.
+  std::ifstream in(std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "framework/idl/omniflow.idl");
+  const std::string committed((std::istreambuf_iterator<char>(in)),
+                              std::istreambuf_iterator<char>());
+  CHECK(committed == omniflow::message_types_idl());
+  std::string out;
+  CHECK(run_cli("idl", out) == 0);
+  CHECK(out == committed);
+}

@@ -90,6 +90,16 @@ TEST_CASE("a cut or damaged log gives a partial replay, a foreign one a clear er
   CHECK_THAT(out, Contains("recovered from an incomplete log"));
   CHECK_THAT(out, Contains("0 differ"));
 
+  // log repair turns the cut file into a complete one that replays the same.
+  const auto repaired = tour_log().parent_path() / "repaired.mcap";
+  CHECK(run_cli(fmt::format("log repair {} {}", (tour_log().parent_path() / "cut.mcap").string(),
+                            repaired.string()),
+                out) == 0);
+  CHECK_THAT(out, Contains("a complete file"));
+  CHECK(omniflow::mcap::read(repaired).complete);
+  CHECK(run_cli(fmt::format("replay {} --verify", repaired.string()), out) == 0);
+  CHECK_THAT(out, Contains("0 differ"));
+
   auto damaged = bytes;
   damaged[bytes.size() / 3] ^= 0x40;
   CHECK(run_cli(fmt::format("replay {} --verify", write_copy("damaged.mcap", damaged).string()),

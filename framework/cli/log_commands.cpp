@@ -193,4 +193,41 @@ int export_channel(const std::string& file, const std::string& channel_name, boo
 }
 }  // namespace
 
+int log_repair(const std::string& input, const std::string& output) {
+  try {
+    const mcap::Contents contents = mcap::read(input);
+    print_problems(input, contents);
+    mcap::Writer writer(output, {});
+    for (const auto& [name, values] : contents.metadata)
+      writer.add_metadata(name, values);
+    std::map<std::uint16_t, std::uint16_t> schema_ids, channel_ids;
+    for (const auto& [id, schema] : contents.schemas)
+      schema_ids[id] = writer.add_schema(schema.name, schema.encoding, schema.data);
+    for (const auto& [id, channel] : contents.channels) {
+      channel_ids[id] = writer.add_channel(schema_ids[channel.schema_id], channel.topic,
+                                           channel.message_encoding, channel.metadata);
+    }
+    std::uint64_t kept = 0;
+    for (const auto& m : contents.messages) {
+      // Only what is whole: a replay of the repaired file must not meet a gap.
+      if (m.log_time_ns >= contents.whole_until_ns) continue;
+      writer.write_message(channel_ids[m.channel_id], m.sequence, m.log_time_ns, m.publish_time_ns,
+                           m.data);
+      ++kept;
+    }
+    writer.close();
+    if (!writer.ok()) {
+      fmt::print(stderr, "error: {}\n", writer.error());
+      return kExitFailed;
+    }
+    fmt::print("repaired: {} of {} recovered messages written to {} ({})\n", kept,
+               contents.messages.size(), output,
+               contents.complete ? "the input was already complete" : "a complete file");
+    return kExitOk;
+  } catch (const std::runtime_error& e) {
+    fmt::print(stderr, "error: {}\n", e.what());
+    return kExitFailed;
+  }
+}
+
 }  // namespace omniflow::cli

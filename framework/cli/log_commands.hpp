@@ -14,4 +14,7 @@ int log_info(const std::string& file);
 int log_export(const std::string& file, const std::string& channel, bool tum,
                const std::string& output);
 
+/// Writes what is readable in `input` (a file cut short or damaged) as a complete MCAP file.
+int log_repair(const std::string& input, const std::string& output);
+
 }  // namespace omniflow::cli

@@ -493,6 +493,11 @@ int main(int argc, char** argv) {
   bool export_csv = false;
   auto* log_info = log->add_subcommand("info", "Channels, message counts, rates, duration, size");
   log_info->add_option("file", log_file, "MCAP file")->required();
+  std::string repair_output;
+  auto* log_repair = log->add_subcommand(
+      "repair", "Rewrite what is readable in a cut or damaged log as a complete file");
+  log_repair->add_option("file", log_file, "MCAP file to repair")->required();
+  log_repair->add_option("output", repair_output, "Where to write the repaired file")->required();
   auto* log_export = log->add_subcommand("export", "One channel as CSV or TUM trajectory");
   log_export->add_option("file", log_file, "MCAP file")->required();
   log_export->add_option("--channel", export_channel, "Channel (node.port)")->required();
@@ -525,6 +530,7 @@ int main(int argc, char** argv) {
   replay->add_flag("--verify", verify,
                    "Compare every recomputed message with the recording, bit for bit");
 
+  auto* idl = app.add_subcommand("idl", "Print the OMG IDL of every message type (for DDS)");
   auto* version = app.add_subcommand("version", "Print the version");
 
   try {
@@ -538,6 +544,11 @@ int main(int argc, char** argv) {
     const auto overrides = collect_overrides(sets, duration, threads, mode);
     if (*run) return command_run(graph_file, overrides, quiet, digest, record);
     if (*log_info) return cli::log_info(log_file);
+    if (*log_repair) return cli::log_repair(log_file, repair_output);
+    if (*idl) {
+      fmt::print("{}", message_types_idl());
+      return kExitOk;
+    }
     if (*replay) return command_replay(replay_log, graph_file, overrides, verify);
     if (*log_export) return cli::log_export(log_file, export_channel, export_tum, export_output);
     if (*check) return command_check(graph_file, overrides);

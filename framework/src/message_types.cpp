@@ -48,6 +48,17 @@ auto make_table(TypeList<Types...> /*types*/) {
 const auto kTable = make_table(MessageTypes{});
 }  // namespace
 
+namespace {
+template <class... Types>
+std::string idl_of(TypeList<Types...> /*types*/) {
+  return cdr::idl_all<Types...>();
+}
+}  // namespace
+
+std::string message_types_idl() {
+  return idl_of(MessageTypes{});
+}
+
 std::span<const MessageTypeInfo> message_types() {
   return kTable;
 }

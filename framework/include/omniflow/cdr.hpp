@@ -302,6 +302,17 @@ std::vector<Leaf> flatten(const T& message, bool with_sequences) {
   return leaves;
 }
 
+/// The IDL of every type in the list, in one module: the file DDS tools (idlc) compile.
+template <class... Types>
+std::string idl_all() {
+  detail::IdlWriter writer;
+  (writer.add_struct<Types>(), ...);
+  return "// Generated from framework/include/omniflow/messages.hpp (visit() field lists) by\n"
+         "// `omniflow idl`; tests/test_recording.cpp checks this copy is current.\n"
+         "module omniflow {\n" +
+         writer.text() + "};\n";
+}
+
 /// The schema name a tool resolves in that IDL: "omniflow::PlanarPose".
 template <class T>
 std::string idl_type_name() {

@@ -99,6 +99,9 @@ struct MessageTypeInfo {
   std::vector<cdr::Leaf> (*flatten)(const void* message, bool with_sequences);
 };
 
+/// OMG IDL of every message type, in one module omniflow.
+std::string message_types_idl();
+
 /// Every type in MessageTypes, in its order.
 std::span<const MessageTypeInfo> message_types();
 /// nullptr when no message type has this name.
