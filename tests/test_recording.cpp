@@ -337,8 +337,12 @@ TEST_CASE("a full ring and a full disk are counted and reported, never silent") 
   CHECK(recorder.dropped() > 0);
   CHECK(recorder.recorded() > 0);
   const auto log = omniflow::mcap::read(options.file);
-  CHECK(log.complete);
   CHECK(log.messages.size() == recorder.recorded());  // what was kept is all there
+  // The file itself says it has gaps, and from when, so replay stops before them.
+  CHECK_FALSE(log.complete);
+  REQUIRE(!log.problems.empty());
+  CHECK_THAT(log.problems.back(), Catch::Contains("the recorder dropped"));
+  CHECK(log.whole_until_ns < 500'000'000);
 
   std::string out;
   CHECK(run_cli(fmt::format("run -q {} --duration 1 --record /dev/full", kGraph.string()), out) ==

@@ -293,6 +293,7 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
       std::string joined;
       for (const auto& o : overrides)
         joined += (joined.empty() ? "" : "\n") + o;
+      options.wait_when_full = scheduler.graph().spec.scheduler.mode == SchedulerMode::kSimulated;
       options.run_metadata = {{"graph", std::filesystem::absolute(file).string()},
                               {"overrides", joined}};
       recorder = std::make_unique<Recorder>(scheduler.graph(), options);

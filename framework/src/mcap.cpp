@@ -494,6 +494,17 @@ Contents read(const std::filesystem::path& file) {
   if (!data_end && out.problems.empty()) {
     out.problems.push_back("the file ends without a Data End record (cut short between records)");
   }
+  if (const auto recorder = out.metadata.find("omniflow.recorder");
+      recorder != out.metadata.end() && recorder->second.count("first_drop_ns") != 0) {
+    const std::uint64_t first_drop = std::stoull(recorder->second.at("first_drop_ns"));
+    out.problems.push_back(fmt::format(
+        "the recorder dropped {} messages from {:.6f} s on (its "
+        "buffer was full): the streams have gaps from there",
+        recorder->second.count("dropped_messages") != 0 ? recorder->second.at("dropped_messages")
+                                                        : "some",
+        static_cast<double>(first_drop) * 1e-9));
+    out.whole_until_ns = std::min(out.whole_until_ns, first_drop);
+  }
   if (!data_end) {
     // Cut short: the last instant may have been split between the last chunk and a lost one.
     std::uint64_t last = 0;

@@ -75,6 +75,7 @@ Recorder::Recorder(const ResolvedGraph& graph, Options options) : graph_(graph) 
   if (!writer_->ok()) throw std::runtime_error(writer_->error());
   sequence_.assign(graph.channels.size(), 0);
   ring_.assign(options.ring_bytes, 0);
+  wait_when_full_ = options.wait_when_full;
   if (options.background_writer) thread_ = std::thread([this] { writer_loop(); });
 }
 
@@ -90,13 +91,26 @@ void Recorder::on_publish(int channel, std::int64_t time_ns, const void* message
   const std::size_t need = sizeof(Entry) + padded(payload);
   const std::size_t capacity = ring_.size();
   const std::size_t head = head_.load(std::memory_order_relaxed);
-  const std::size_t tail = tail_.load(std::memory_order_acquire);
   std::size_t position = head % capacity;
   std::size_t skip = 0;
   if (position + need > capacity) skip = capacity - position;  // no room before the end: wrap
-  if (need + skip + sizeof(Entry) > capacity - (head - tail)) {
+  auto room = [&] {
+    return need + skip + sizeof(Entry) <= capacity - (head - tail_.load(std::memory_order_acquire));
+  };
+  if (need + skip + sizeof(Entry) > capacity) {
+    // Larger than the whole ring: it can never fit.
+    if (first_drop_ns_ < 0) first_drop_ns_ = time_ns;
     dropped_.fetch_add(1, std::memory_order_relaxed);
     return;
+  }
+  if (!room()) {
+    if (!wait_when_full_ || !thread_.joinable()) {
+      if (first_drop_ns_ < 0) first_drop_ns_ = time_ns;
+      dropped_.fetch_add(1, std::memory_order_relaxed);
+      return;
+    }
+    while (!room())
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
   }
   if (skip > 0) {
     if (skip >= sizeof(Entry)) {
@@ -159,6 +173,13 @@ void Recorder::finish() {
   stopping_.store(true, std::memory_order_release);
   if (thread_.joinable()) thread_.join();
   drain();
+  if (dropped_.load() > 0) {
+    // Said in the file too, so a reader knows the streams have a gap from then on.
+    writer_->flush();
+    writer_->add_metadata("omniflow.recorder",
+                          {{"dropped_messages", std::to_string(dropped_.load())},
+                           {"first_drop_ns", std::to_string(first_drop_ns_)}});
+  }
   writer_->close();
 }
 

@@ -31,6 +31,9 @@ class Recorder final : public MessageObserver {
     /// false: no writer thread; the ring is drained only by finish(). For tests that measure
     /// the scheduler thread's side alone.
     bool background_writer = true;
+    /// Simulated runs wait for room in the ring instead of dropping: time is logical there, so
+    /// waiting costs nothing but wall time. Realtime runs must not wait, and drop and count.
+    bool wait_when_full = false;
     /// Written as the MCAP metadata record "omniflow.run" (graph file, overrides), so that
     /// `omniflow replay` can rebuild the graph without being told.
     std::map<std::string, std::string> run_metadata;
@@ -68,6 +71,8 @@ class Recorder final : public MessageObserver {
   std::atomic<bool> stopping_{false};
   std::atomic<std::uint64_t> recorded_{0};
   std::atomic<std::uint64_t> dropped_{0};
+  std::int64_t first_drop_ns_ = -1;
+  bool wait_when_full_ = false;
   std::vector<std::uint32_t> sequence_;
   std::thread thread_;
   bool finished_ = false;
