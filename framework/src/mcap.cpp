@@ -46,6 +46,16 @@ struct Bytes {
   void raw(std::span<const std::uint8_t> bytes) {
     out.insert(out.end(), bytes.begin(), bytes.end());
   }
+  /// map<string, string>: a uint32 byte length, then key and value strings.
+  void string_map(const std::map<std::string, std::string>& values) {
+    Bytes entries;
+    for (const auto& [key, value] : values) {
+      entries.string(key);
+      entries.string(value);
+    }
+    put(static_cast<std::uint32_t>(entries.out.size()));
+    raw(entries.out);
+  }
 };
 
 /// Little-endian record parsing; every read is bounds-checked.
@@ -77,6 +87,16 @@ struct Cursor {
   std::string string() {
     const auto part = take(get<std::uint32_t>());
     return {part.begin(), part.end()};
+  }
+  std::map<std::string, std::string> string_map() {
+    Cursor entries{take(get<std::uint32_t>())};
+    std::map<std::string, std::string> values;
+    while (entries.ok && entries.at < entries.in.size()) {
+      std::string key = entries.string();
+      values[key] = entries.string();
+    }
+    ok = ok && entries.ok;
+    return values;
   }
 };
 
@@ -164,13 +184,7 @@ std::uint16_t Writer::add_channel(std::uint16_t schema_id, const std::string& to
   body.put(schema_id);
   body.string(topic);
   body.string(message_encoding);
-  Bytes entries;
-  for (const auto& [key, value] : metadata) {
-    entries.string(key);
-    entries.string(value);
-  }
-  body.put(static_cast<std::uint32_t>(entries.out.size()));
-  body.raw(entries.out);
+  body.string_map(metadata);
   channel_records_.push_back(body.out);
   write_record(kChannel, body.out);
   return id;
@@ -180,13 +194,7 @@ void Writer::add_metadata(const std::string& name,
                           const std::map<std::string, std::string>& values) {
   Bytes body;
   body.string(name);
-  Bytes entries;
-  for (const auto& [key, value] : values) {
-    entries.string(key);
-    entries.string(value);
-  }
-  body.put(static_cast<std::uint32_t>(entries.out.size()));
-  body.raw(entries.out);
+  body.string_map(values);
   write_record(kMetadata, body.out);
 }
 
@@ -363,23 +371,14 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
       ch.schema_id = c.get<std::uint16_t>();
       ch.topic = c.string();
       ch.message_encoding = c.string();
-      Cursor m{c.take(c.get<std::uint32_t>())};
-      while (m.ok && m.at < m.in.size()) {
-        std::string key = m.string();
-        ch.metadata[key] = m.string();
-      }
-      if (c.ok && m.ok) out.channels[ch.id] = ch;
+      ch.metadata = c.string_map();
+      if (c.ok) out.channels[ch.id] = ch;
       break;
     }
     case kMetadata: {
       const std::string name = c.string();
-      Cursor m{c.take(c.get<std::uint32_t>())};
-      std::map<std::string, std::string> values;
-      while (m.ok && m.at < m.in.size()) {
-        std::string key = m.string();
-        values[key] = m.string();
-      }
-      if (c.ok && m.ok) out.metadata[name] = values;
+      auto values = c.string_map();
+      if (c.ok) out.metadata[name] = std::move(values);
       break;
     }
     case kMessage: {
