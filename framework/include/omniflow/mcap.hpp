@@ -112,7 +112,8 @@ struct Contents {
   std::vector<std::string> problems;
 };
 
-/// Reads the data section record by record. Throws std::runtime_error (naming the file) only
+/// Reads the data section record by record, holding the whole file in memory (a 300 s tour
+/// with every channel is about 200 MB). Throws std::runtime_error (naming the file) only
 /// when nothing can be recovered: no such file, or not an MCAP file.
 Contents read(const std::filesystem::path& file);
 

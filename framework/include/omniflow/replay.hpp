@@ -48,6 +48,8 @@ struct ReplayResult {
 /// Prepares a resolved graph for replay of `log`: its source nodes (marked `source: true`, or
 /// with no connected inputs) become players of their recorded outputs. Throws
 /// std::runtime_error when the log lacks a source's stream or holds another schema.
+/// One replay per process at a time: the players find their streams through a process-wide
+/// hand-over, because the scheduler creates nodes through argument-free descriptors.
 class Replay final {
  public:
   Replay(ResolvedGraph graph, std::shared_ptr<const mcap::Contents> log, bool verify);
