@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "omniflow/omni_geometry_params.hpp"
 #include "omniflow/omni_kinematics.hpp"
 #include "omniflow/planar_geometry.hpp"
 #include "omniflow/plugin.hpp"
@@ -15,7 +16,7 @@ using omniflow::ParamType;
 using omniflow::PortDirection;
 using omniflow::estimation::PlanarKalmanFilter;
 
-constexpr omniflow::ParamDecl kParams[] = {
+constexpr omniflow::ParamDecl kOwnParams[] = {
     {"k1", ParamType::kDouble, "m^2/s^4", "1.0", 0.0, 1e6, nullptr, "Eq. 9: variance of x''"},
     {"k2", ParamType::kDouble, "m^2/s^4", "1.0", 0.0, 1e6, nullptr, "Eq. 9: variance of z''"},
     {"k3", ParamType::kDouble, "rad^2/s^4", "4.0", 0.0, 1e6, nullptr,
@@ -27,10 +28,6 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"wheel_speed_stddev_rad_per_s", ParamType::kDouble, "rad/s", "1.0", 1e-9, 100.0, nullptr,
      "White-noise equivalent of each encoder speed's error at the update rate, slip "
      "included; carried through eq. 6"},
-    {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
-    {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
-    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0, nullptr,
-     "alpha_1 of eq. 6"},
     {"nis_gate_probability", ParamType::kDouble, "", "0.999", 0.5, 1.0, nullptr,
      "Visual poses whose NIS exceeds this chi-square(3) quantile are rejected (1 disables)"},
     {"reinitialise_after_rejections", ParamType::kInt, "", "30", 1, 1e9, nullptr,
@@ -40,6 +37,7 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"initial_rate_stddev_rad_per_s", ParamType::kDouble, "rad/s", "0.1", 1e-9, 100.0, nullptr,
      "Prior on theta' when the first pose initialises the filter"},
 };
+constexpr auto kParams = omniflow::join_params(kOwnParams, omniflow::kOmniGeometryParams);
 
 constexpr omniflow::PortDecl kPorts[] = {
     {"pose", PortDirection::kInput, omniflow::PlanarPose::kTypeName, false,
@@ -67,8 +65,7 @@ class KalmanFilterNode final : public omniflow::Node {
     filter_.emplace(PlanarKalmanFilter::ProcessNoise{p.get_double("k1"), p.get_double("k2"),
                                                      p.get_double("k3")},
                     gate);
-    kinematics_.emplace(p.get_double("wheel_radius_m"), p.get_double("center_to_wheel_m"),
-                        p.get_double("first_wheel_angle_rad"));
+    kinematics_.emplace(omniflow::omni_kinematics_from(p));
     const double pose_m = p.get_double("pose_stddev_m");
     const double pose_rad = p.get_double("pose_stddev_rad");
     pose_covariance_ =

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <optional>
 
+#include "omniflow/omni_geometry_params.hpp"
 #include "omniflow/omni_kinematics.hpp"
 #include "omniflow/plugin.hpp"
 #include "path_tracker.hpp"
@@ -13,7 +14,7 @@ namespace {
 using omniflow::ParamType;
 using omniflow::PortDirection;
 
-constexpr omniflow::ParamDecl kParams[] = {
+constexpr omniflow::ParamDecl kOwnParams[] = {
     {"speed_m_per_s", ParamType::kDouble, "m/s", "0.3", 0.0, 10.0, nullptr,
      "kp1: translation speed toward the next cell centre"},
     {"heading_gain_per_s", ParamType::kDouble, "1/s", "3.0", 0.0, 100.0, nullptr,
@@ -32,13 +33,10 @@ constexpr omniflow::ParamDecl kParams[] = {
      "Limit on the change of the commanded velocity (slew rate)"},
     {"max_angular_acceleration_rad_per_s2", ParamType::kDouble, "rad/s^2", "4.0", 1e-3, 1e4,
      nullptr, "Limit on the change of the commanded turn rate"},
-    {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
-    {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
-    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0, nullptr,
-     "alpha_1 of eq. 6"},
     {"max_wheel_speed_rad_per_s", ParamType::kDouble, "rad/s", "20.0", 1e-3, 1e4, nullptr,
      "Wheel speed limit; commands are scaled together to respect it"},
 };
+constexpr auto kParams = omniflow::join_params(kOwnParams, omniflow::kOmniGeometryParams);
 
 constexpr omniflow::PortDecl kPorts[] = {
     {"path", PortDirection::kInput, omniflow::Path::kTypeName, true, "Planned path, world frame"},
@@ -73,8 +71,7 @@ class OmniController final : public omniflow::Node {
     tracker.approach_time_s = p.get_double("approach_time_s");
     tracker.max_deviation_m = p.get_double("max_deviation_m");
     tracker_.emplace(tracker);
-    kinematics_.emplace(p.get_double("wheel_radius_m"), p.get_double("center_to_wheel_m"),
-                        p.get_double("first_wheel_angle_rad"));
+    kinematics_.emplace(omniflow::omni_kinematics_from(p));
     max_wheel_speed_ = p.get_double("max_wheel_speed_rad_per_s");
     path_in_ = context.input<omniflow::Path>("path");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");

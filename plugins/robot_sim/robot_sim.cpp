@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "omni_robot_model.hpp"
+#include "omniflow/omni_geometry_params.hpp"
 #include "omniflow/plugin.hpp"
 
 namespace {
@@ -14,11 +15,7 @@ using omniflow::ParamType;
 using omniflow::PortDirection;
 namespace simulation = omniflow::simulation;
 
-constexpr omniflow::ParamDecl kParams[] = {
-    {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
-    {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
-    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0, nullptr,
-     "alpha_1 of eq. 6"},
+constexpr omniflow::ParamDecl kOwnParams[] = {
     {"footprint_radius_m", ParamType::kDouble, "m", "0.30", 0.0, 10.0, nullptr,
      "Radius of the body, for collisions"},
     {"start_x_m", ParamType::kDouble, "m", "0.0", -1e6, 1e6, nullptr, "Initial x, world"},
@@ -48,6 +45,7 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"pose_drift_correlation_time_s", ParamType::kDouble, "s", "30.0", 1e-3, 1e9, nullptr,
      "How slowly the bias changes"},
 };
+constexpr auto kParams = omniflow::join_params(kOwnParams, omniflow::kOmniGeometryParams);
 
 constexpr omniflow::PortDecl kPorts[] = {
     {"command", PortDirection::kInput, omniflow::WheelCommand::kTypeName, false,
