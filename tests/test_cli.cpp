@@ -109,11 +109,13 @@ TEST_CASE("run: a failing node gives exit 1 and says which, a bad --set gives 3"
 
 TEST_CASE("SIGTERM and SIGINT stop a run cleanly: every stop() runs, exit 0") {
   for (int signal_number : {SIGTERM, SIGINT}) {
-    const auto marker = omniflow::testing::make_temp_dir("signal") / "stopped";
+    const auto dir = omniflow::testing::make_temp_dir("signal");
+    const auto started = dir / "started";
+    const auto marker = dir / "stopped";
     const auto graph = write_graph(
         "scheduler: {duration_s: 0}\nnodes:\n  - {name: src, plugin: counter_source, rate_hz: "
-        "1000, params: {stop_marker: " +
-        marker.string() + "}}\n");
+        "1000, params: {start_marker: " +
+        started.string() + ", stop_marker: " + marker.string() + "}}\n");
     const std::string plugin_path =
         "OMNIFLOW_PLUGIN_PATH=" + omniflow::testing::fixture_plugin_dir().string();
     const std::string cli = omniflow::testing::cli_path().string();
@@ -130,7 +132,11 @@ TEST_CASE("SIGTERM and SIGINT stop a run cleanly: every stop() runs, exit 0") {
     env.push_back(nullptr);
     pid_t pid = 0;
     REQUIRE(posix_spawn(&pid, cli.c_str(), nullptr, nullptr, argv.data(), env.data()) == 0);
-    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    // Signal once the run has begun, however slowly a loaded machine got there.
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (!std::filesystem::exists(started) && std::chrono::steady_clock::now() < give_up)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    REQUIRE(std::filesystem::exists(started));
     REQUIRE(kill(pid, signal_number) == 0);
     int status = 0;
     REQUIRE(waitpid(pid, &status, 0) == pid);

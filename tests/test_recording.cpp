@@ -258,8 +258,17 @@ TEST_CASE("after kill -9 mid-run every finished chunk is readable") {
   pid_t pid = 0;
   REQUIRE(posix_spawn(&pid, cli.c_str(), &actions, nullptr, argv.data(), environ) == 0);
   posix_spawn_file_actions_destroy(&actions);
-  // About 0.64 MiB of log per second of robot: after 4 s two or more 1 MiB chunks are done.
-  std::this_thread::sleep_for(std::chrono::seconds(4));
+  // Kill once the file holds more than two 1 MiB chunks' worth, however long a loaded machine
+  // takes to get there (about 4 s when idle); the kill then lands in the middle of a chunk.
+  constexpr std::uintmax_t kTwoChunks = 2'500'000;
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  auto written = [&] {
+    std::error_code missing;  // file_size() answers -1 until the recorder has created the file
+    const auto size = std::filesystem::file_size(file, missing);
+    return missing ? std::uintmax_t{0} : size;
+  };
+  while (written() < kTwoChunks && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   REQUIRE(kill(pid, SIGKILL) == 0);
   int status = 0;
   REQUIRE(waitpid(pid, &status, 0) == pid);

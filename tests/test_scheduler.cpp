@@ -296,7 +296,8 @@ TEST_CASE("step() advances one base period at a time") {
 }
 
 // Realtime: a job that overruns its deadline is a miss, and the policy decides what readers see.
-// The slow job spins 6 ms against a 2 ms deadline, so these hold on any machine that runs at all.
+// The slow job spins 6 ms against a 2 ms deadline, so these hold on any machine that runs at all:
+// a miss is judged by when the job returned, however late the scheduler thread itself runs.
 TEST_CASE("realtime deadline misses are counted and handled by policy") {
   const std::string graph = R"(
 scheduler: {mode: realtime, base_rate_hz: 1000, duration_s: 0.2, threads: 2}
@@ -312,8 +313,12 @@ nodes:
   SECTION("skip: late results are discarded") {
     const auto outcome = with("skip");
     REQUIRE(outcome.error.empty());
-    const auto misses = outcome.scheduler->statistics(0).deadline_misses.load();
-    CHECK(misses >= 10);  // releases 0, 2, ..., 18 are slow
+    // Releases that overran the one before are skipped on a loaded machine, so count the slow
+    // jobs that actually ran (even release numbers) rather than assume all 20 releases did.
+    const auto& statistics = outcome.scheduler->statistics(0);
+    const auto jobs = statistics.ticks.load();
+    REQUIRE(jobs >= 4);
+    CHECK(statistics.deadline_misses.load() >= jobs / 2);
     const auto published = outcome.scalars.count("slow.count")
                                ? outcome.scalars.at("slow.count")
                                : std::vector<omniflow::testing::ScalarSample>{};

@@ -120,6 +120,8 @@ struct Scheduler::NodeRuntime {
   bool job_finished = false;  ///< The job returned Status::finished(); job_error holds why.
   std::string job_error;
   std::int64_t job_end_ns = 0;
+  /// Realtime: the CLOCK_MONOTONIC time by which the outstanding job must have returned.
+  std::int64_t deadline_wall_ns = 0;
   NodeStatistics stats;
 };
 
@@ -591,6 +593,7 @@ void Scheduler::release(NodeRuntime& node, std::int64_t tick) {
   node.outstanding = true;
   node.miss_counted = false;
   node.commit_tick = tick + spec.deadline_ticks;
+  node.deadline_wall_ns = realtime_origin_ns_ + node.commit_tick * graph_.base_period_ns;
   if (spec.is_synchronous() || node.worker < 0) {
     execute(node);
     node.job_state.store(kDone, std::memory_order_relaxed);
@@ -607,11 +610,15 @@ void Scheduler::run_instant(std::int64_t tick, std::int64_t instant_deadline_ns)
     NodeRuntime& node = *owned;
     if (!node.outstanding || node.commit_tick > tick) continue;
     if (!realtime_) wait_for_job(node);
-    if (node.job_state.load(std::memory_order_acquire) == kDone) {
+    const bool done = node.job_state.load(std::memory_order_acquire) == kDone;
+    // A job is judged by when it returned, not by when this thread got round to looking: a
+    // scheduler thread that was itself preempted must not turn an overrun into a success.
+    const bool overran = realtime_ && (!done || node.job_end_ns > node.deadline_wall_ns);
+    if (!overran) {
       finish_job(node, tick, node.commit_tick < tick);
       continue;
     }
-    // Realtime and not finished: a deadline miss (section 6), counted once per job.
+    // Realtime and not finished in time: a deadline miss (section 6), counted once per job.
     if (!node.miss_counted) {
       node.miss_counted = true;
       node.stats.deadline_misses.fetch_add(1, std::memory_order_relaxed);
@@ -622,6 +629,7 @@ void Scheduler::run_instant(std::int64_t tick, std::int64_t instant_deadline_ns)
         request_stop(StopReason::kDeadlineMiss);
       }
     }
+    if (done) finish_job(node, tick, true);
   }
   // Step 2: nodes released now run in execution order.
   for (auto& owned : nodes_) {
@@ -669,12 +677,13 @@ StopReason Scheduler::run(const std::atomic<bool>* stop_request) {
     // Section 6: absolute sleeps on CLOCK_MONOTONIC, so lateness never accumulates.
     const std::int64_t period = graph_.base_period_ns;
     const std::int64_t origin = monotonic_ns() + period;
+    realtime_origin_ns_ = origin - next_tick_ * period;
     while (!stop_requested() && !stop_reason_) {
       if (graph_.duration_ticks > 0 && next_tick_ >= graph_.duration_ticks) {
         request_stop(StopReason::kCompleted);
         break;
       }
-      const std::int64_t target = origin + next_tick_ * period;
+      const std::int64_t target = realtime_origin_ns_ + next_tick_ * period;
       if (monotonic_ns() < target) {
         timespec wake{static_cast<time_t>(target / 1'000'000'000),
                       static_cast<long>(target % 1'000'000'000)};

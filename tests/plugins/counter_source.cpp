@@ -24,6 +24,8 @@ constexpr omniflow::ParamDecl kParams[] = {
      "Allocate on the heap in every tick"},
     {"fail_configure", ParamType::kBool, "", "false", 0, 0, nullptr, "configure() refuses"},
     {"fail_start", ParamType::kBool, "", "false", 0, 0, nullptr, "start() fails"},
+    {"start_marker", ParamType::kString, "", "", 0, 0, nullptr,
+     "File written by start(), so a test knows the run has begun"},
     {"stop_marker", ParamType::kString, "", "", 0, 0, nullptr, "File written by stop()"},
 };
 constexpr omniflow::PortDecl kPorts[] = {
@@ -44,11 +46,13 @@ class CounterSource final : public omniflow::Node {
     busy_every_ = p.get_int("busy_every");
     allocate_ = p.get_bool("allocate");
     fail_start_ = p.get_bool("fail_start");
+    start_marker_ = p.get_string("start_marker");
     stop_marker_ = p.get_string("stop_marker");
     output_ = context.output<omniflow::Scalar>("count");
     return omniflow::Status::ok();
   }
   omniflow::Status start() override {
+    if (!start_marker_.empty()) std::ofstream(start_marker_) << "started\n";
     return fail_start_ ? omniflow::Status::error("start refused on request")
                        : omniflow::Status::ok();
   }
@@ -84,6 +88,7 @@ class CounterSource final : public omniflow::Node {
   std::int64_t busy_every_ = 1;
   bool allocate_ = false;
   bool fail_start_ = false;
+  std::string start_marker_;
   std::string stop_marker_;
   std::unique_ptr<double[]> garbage_;
   omniflow::Output<omniflow::Scalar> output_;

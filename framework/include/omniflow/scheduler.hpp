@@ -135,6 +135,7 @@ class Scheduler final {
   std::unique_ptr<WakeUp> job_done_;  ///< Workers wake the scheduler thread waiting for a job.
   MessageObserver* observer_ = nullptr;
   std::int64_t next_tick_ = 0;
+  std::int64_t realtime_origin_ns_ = 0;  ///< CLOCK_MONOTONIC time of tick 0 (realtime).
   std::atomic<std::uint64_t> instants_{0};
   std::optional<StopReason> stop_reason_;
   bool configured_ = false;
