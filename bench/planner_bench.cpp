@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -150,44 +151,67 @@ struct Timing {
   double mean_expanded = 0;
 };
 
+/// Passes over each query set; the fastest pass counts. A shared VM's other tenants only ever
+/// add time, so the minimum is the figure that repeats from run to run.
+int g_passes = 3;
+
 Timing time_queries(const std::vector<Query>& queries, const std::vector<double>& expected,
                     const std::function<PlanResult(const Query&)>& plan, const char* name) {
-  double seconds = 0;
-  double memory = 0;
-  double expanded = 0;
-  for (std::size_t k = 0; k < queries.size(); ++k) {
-    const auto begin = std::chrono::steady_clock::now();
-    const PlanResult result = plan(queries[k]);
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
-    memory += static_cast<double>(result.stats.memory_bytes);
-    expanded += static_cast<double>(result.stats.expanded);
-    if (!expected.empty() &&
-        std::abs(result.length - expected[k]) > 1e-6 * std::max(1.0, expected[k])) {
-      fmt::print(stderr, "MISMATCH: {} query {} length {} expected {}\n", name, k, result.length,
-                 expected[k]);
-      std::exit(1);
-    }
-  }
   const double n = static_cast<double>(queries.size());
-  return {seconds / n * 1e6, memory / n / 1024.0, expanded / n};
+  Timing best{std::numeric_limits<double>::infinity(), 0, 0};
+  for (int pass = 0; pass < g_passes; ++pass) {
+    double seconds = 0;
+    double memory = 0;
+    double expanded = 0;
+    for (std::size_t k = 0; k < queries.size(); ++k) {
+      const auto begin = std::chrono::steady_clock::now();
+      const PlanResult result = plan(queries[k]);
+      seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+      memory += static_cast<double>(result.stats.memory_bytes);
+      expanded += static_cast<double>(result.stats.expanded);
+      if (!expected.empty() &&
+          std::abs(result.length - expected[k]) > 1e-6 * std::max(1.0, expected[k])) {
+        fmt::print(stderr, "MISMATCH: {} query {} length {} expected {}\n", name, k, result.length,
+                   expected[k]);
+        std::exit(1);
+      }
+    }
+    if (seconds / n * 1e6 < best.mean_us)
+      best = {seconds / n * 1e6, memory / n / 1024.0, expanded / n};
+  }
+  return best;
 }
 
 Timing time_boost(BoostGrid& boost_grid, const std::vector<Query>& queries,
                   const std::vector<double>& expected) {
-  double seconds = 0;
-  for (std::size_t k = 0; k < queries.size(); ++k) {
-    const auto begin = std::chrono::steady_clock::now();
-    const double length = boost_grid.search(queries[k].start, queries[k].goal);
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
-    if (std::abs(length - expected[k]) > 1e-6 * std::max(1.0, expected[k])) {
-      fmt::print(stderr, "MISMATCH: boost query {} length {} expected {}\n", k, length,
-                 expected[k]);
-      std::exit(1);
-    }
-  }
   const double n = static_cast<double>(queries.size());
-  return {seconds / n * 1e6, 0, static_cast<double>(boost_grid.examined()) / n};
+  double best = std::numeric_limits<double>::infinity();
+  for (int pass = 0; pass < g_passes; ++pass) {
+    double seconds = 0;
+    for (std::size_t k = 0; k < queries.size(); ++k) {
+      const auto begin = std::chrono::steady_clock::now();
+      const double length = boost_grid.search(queries[k].start, queries[k].goal);
+      seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+      if (std::abs(length - expected[k]) > 1e-6 * std::max(1.0, expected[k])) {
+        fmt::print(stderr, "MISMATCH: boost query {} length {} expected {}\n", k, length,
+                   expected[k]);
+        std::exit(1);
+      }
+    }
+    best = std::min(best, seconds / n * 1e6);
+  }
+  return {best, 0, static_cast<double>(boost_grid.examined()) / n / g_passes};
 }
+
+/// One map's speed-ups, for the summary against the issue's goals.
+struct Ratios {
+  std::string map;
+  bool is_512 = false;
+  double astar_vs_boost = 0;
+  double jps_vs_astar = 0;
+  double jps_plus_vs_astar = 0;
+};
+std::vector<Ratios> g_ratios;
 
 void row(const std::string& map, std::size_t queries, const char* method, const Timing& t,
          double baseline_us) {
@@ -213,6 +237,7 @@ void compare(const std::string& name, const Grid& grid, const std::vector<Query>
     return search.astar_list(q.start, q.goal, Connectivity::kEight);
   };
   auto jps = [&](const Query& q) { return search.jump_point_search(q.start, q.goal); };
+  auto jps_plus = [&](const Query& q) { return search.jump_point_search_plus(q.start, q.goal); };
   const Timing heap = time_queries(queries, expected, astar, "heap A*");
   BoostGrid boost_grid(grid);
   const Timing peer = time_boost(boost_grid, queries, expected);
@@ -220,7 +245,19 @@ void compare(const std::string& name, const Grid& grid, const std::vector<Query>
   row(name, queries.size(), "heap A*, indexed closed", heap, peer.mean_us);
   row(name, queries.size(), "heap A*, hashed closed",
       time_queries(queries, expected, hashed, "hashed"), peer.mean_us);
-  row(name, queries.size(), "JPS", time_queries(queries, expected, jps, "JPS"), peer.mean_us);
+  const Timing jps_timing = time_queries(queries, expected, jps, "JPS");
+  row(name, queries.size(), "JPS (online scan)", jps_timing, peer.mean_us);
+  const auto table_begin = std::chrono::steady_clock::now();
+  search.jump_point_search_plus(queries.front().start, queries.front().goal);  // builds the table
+  const double table_ms =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - table_begin).count() * 1e3;
+  const Timing jps_plus_timing = time_queries(queries, expected, jps_plus, "JPS+");
+  row(name, queries.size(), "JPS+ (jump table)", jps_plus_timing, peer.mean_us);
+  fmt::print("  {:<28} {:>7} {:<26} table {:.1f} ms to build, {:.0f} KiB per map\n", "", "", "",
+             table_ms, static_cast<double>(search.jump_table_bytes()) / 1024.0);
+  g_ratios.push_back({name, grid.width() == 512 && grid.height() == 512,
+                      peer.mean_us / heap.mean_us, heap.mean_us / jps_timing.mean_us,
+                      heap.mean_us / jps_plus_timing.mean_us});
   row(name, queries.size(), "Dijkstra (heap)",
       time_queries(queries, expected, dijkstra, "Dijkstra"), peer.mean_us);
   if (with_list)
@@ -234,20 +271,35 @@ int main(int argc, char** argv) {
   CLI::App app{"omniflow planner benchmark"};
   std::string data = std::string(OMNIFLOW_SOURCE_DIR) + "/../shared/data/movingai";
   int movingai_queries = 200;
+  std::string only;
   app.add_option("--movingai", data, "MovingAI data directory");
+  app.add_option("--passes", g_passes, "Passes over each query set; the fastest counts")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--only", only,
+                 "Run only the comparison rows of maps whose name contains this text (skips the "
+                 "Fig. 10 table)");
   app.add_option("--movingai-queries", movingai_queries,
                  "Queries per MovingAI map (the longest ones)");
   CLI11_PARSE(app, argc, argv);
 
   fmt::print(
       "Planner benchmark: 8-connected, no corner cutting, octile heuristic; mean time per query\n");
-  fmt::print(
-      "\nFig. 10 reproduction: warehouse-like grids (seed 7), 50 fixed start/goal pairs each\n");
-  fmt::print("  {:<14} {:>14} {:>14} {:>14} {:>12} {:>14}\n", "grid", "list A* us", "heap A* us",
+  const auto selected = [&](const std::string& name) {
+    return only.empty() || name.find(only) != std::string::npos;
+  };
+  if (only.empty()) {
+    fmt::print(
+        "\nFig. 10 reproduction: warehouse-like grids (seed 7), 50 fixed start/goal pairs each\n");
+    fmt::print("  {:<14} {:>14} {:>14} {:>14} {:>12} {:>14}\n", "grid", "list A* us", "heap A* us",
              "Dijkstra us", "heap/list", "Dijkstra/list");
+  }
   std::vector<std::pair<std::string, Grid>> fig10;
   for (auto [w, h] : {std::pair{168, 120}, std::pair{336, 240}, std::pair{672, 480}}) {
     Grid grid = warehouse(w, h, 7);
+    if (!only.empty()) {
+      fig10.emplace_back(fmt::format("warehouse {}x{}", w, h), std::move(grid));
+      continue;
+    }
     const auto queries = random_queries(grid, 50, 11);
     GridSearch search(grid);
     std::vector<double> expected;
@@ -270,7 +322,8 @@ int main(int argc, char** argv) {
                heap.mean_us / list.mean_us, dijkstra.mean_us / list.mean_us);
     fig10.emplace_back(fmt::format("warehouse {}x{}", w, h), std::move(grid));
   }
-  fmt::print("  (the paper: heap A* about 1/5 of list A*, Dijkstra about 10x list A*)\n");
+  if (only.empty())
+    fmt::print("  (the paper: heap A* about 1/5 of list A*, Dijkstra about 10x list A*)\n");
 
   fmt::print(
       "\nAgainst the library peer (speed-up relative to Boost.Graph; memory = search state per "
@@ -278,6 +331,7 @@ int main(int argc, char** argv) {
   fmt::print("  {:<28} {:>7} {:<26} {:>12} {:>10} {:>12} {:>10} {:>9}\n", "map", "queries",
              "method", "us/query", "vs Boost", "KiB/query", "expanded", "ns/exp");
   for (std::size_t k = 0; k < fig10.size(); ++k) {
+    if (!selected(fig10[k].first)) continue;
     compare(fig10[k].first, fig10[k].second, random_queries(fig10[k].second, 50, 11), false);
   }
   const std::filesystem::path dir(data);
@@ -288,6 +342,7 @@ int main(int argc, char** argv) {
   for (const char* scen :
        {"warehouse-10-20-10-2-1-random-1.scen", "warehouse-20-40-10-2-2-random-1.scen",
         "random512-10-0.map.scen", "8room_000.map.scen", "maze512-1-0.map.scen"}) {
+    if (!selected(scen)) continue;
     auto scenarios = load_movingai_scenarios(dir / "scen" / scen);
     const Grid grid =
         load_movingai_map(dir / "maps" / std::filesystem::path(scenarios.front().map).filename());
@@ -302,5 +357,13 @@ int main(int argc, char** argv) {
     }
     compare(std::filesystem::path(scenarios.front().map).stem().string(), grid, queries, false);
   }
+  fmt::print("\nAgainst the goals of issue 3 (speed-up, fastest of {} passes)\n", g_passes);
+  fmt::print("  {:<28} {:>18} {:>16} {:>17}\n", "map", "heap A* / Boost", "JPS / heap A*",
+             "JPS+ / heap A*");
+  for (const auto& r : g_ratios) {
+    fmt::print("  {:<28} {:>17.2f}x {:>15.2f}x {:>16.2f}x{}\n", r.map, r.astar_vs_boost,
+               r.jps_vs_astar, r.jps_plus_vs_astar, r.is_512 ? "   (512x512)" : "");
+  }
+  fmt::print("  goals: heap A* / Boost >= 3; JPS / heap A* >= 10 on the 512x512 maps\n");
   return 0;
 }

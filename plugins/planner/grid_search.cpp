@@ -134,31 +134,88 @@ Moves moves_for(Connectivity connectivity, int padded_width) {
 struct HeapAfter {
   template <class Entry>
   bool operator()(const Entry& a, const Entry& b) const {
-    if (a.f != b.f) return a.f > b.f;
-    if (a.h != b.h) return a.h > b.h;
-    return a.cell > b.cell;
+    // Lexicographic (f, h, cell) as two integer comparisons. (A branch-free form measured
+    // slower: f ties are common on grids, and then the branch predicts well.)
+    if (a.f_bits != b.f_bits) return a.f_bits > b.f_bits;
+    return a.tie_break > b.tie_break;
   }
 };
 
-/// Takes the best open cell that is not yet closed and closes it; kNone when the open set is
-/// empty. Lazy deletion: the heuristics here are consistent (octile or Manhattan on the grid, and
-/// on JPS's jump graph, whose edges are octile distances), so a cell's first pop carries its
-/// optimal g and every later entry for it finds it closed.
-template <class State, class Heap>
-std::uint32_t pop_open(Heap& heap, State& state, SearchStats& stats) {
-  while (!heap.empty()) {
-    std::pop_heap(heap.begin(), heap.end(), HeapAfter{});
-    const std::uint32_t cell = heap.back().cell;
-    heap.pop_back();
-    if (state.is_closed(cell)) continue;
-    state.close(cell);
-    ++stats.expanded;
-    return cell;
+/// The open set of Algorithm 1: a binary heap with lazy deletion instead of decrease-key, in
+/// front of which sits a stack for successors whose f is no larger than that of the cell being
+/// expanded. Such a successor is the best open cell there is (with a consistent h, f never
+/// decreases from one expansion to the next), so it can skip the heap. Heading straight or
+/// diagonally toward the goal keeps f constant, and on open ground most successors do. Among
+/// equal f the stack goes first, newest first; the order depends on nothing but the inputs.
+///
+/// Lazy deletion is exact here: the heuristics are consistent (octile or Manhattan on the grid,
+/// and on JPS's jump graph, whose edges are octile distances), so a cell's first pop carries
+/// its optimal g and every later entry for it finds it closed.
+template <class Entry>
+class OpenSet final {
+ public:
+  OpenSet(std::vector<Entry>& heap, std::vector<std::uint32_t>& same_f, SearchStats& stats)
+      : heap_(heap), same_f_(same_f), stats_(stats) {
+    heap_.clear();
+    same_f_.clear();
   }
-  return kNone;
-}
+
+  void add(double g, double h, std::uint32_t cell) {
+    ++stats_.pushed;
+    const double f = g + h;
+    if (f <= current_f_) {
+      same_f_.push_back(cell);
+    } else {
+      heap_.push_back({f, static_cast<float>(h), cell});
+      std::push_heap(heap_.begin(), heap_.end(), HeapAfter{});
+    }
+    stats_.peak_open = std::max(stats_.peak_open, heap_.size() + same_f_.size());
+  }
+
+  /// Takes the best open cell that is not yet closed and closes it; kNone when none is left.
+  template <class State>
+  std::uint32_t take(State& state) {
+    while (!same_f_.empty()) {
+      const std::uint32_t cell = same_f_.back();
+      same_f_.pop_back();
+      if (accept(state, cell)) return cell;
+    }
+    while (!heap_.empty()) {
+      std::pop_heap(heap_.begin(), heap_.end(), HeapAfter{});
+      const std::uint32_t cell = heap_.back().cell();
+      current_f_ = heap_.back().f();
+      heap_.pop_back();
+      if (accept(state, cell)) return cell;
+    }
+    return kNone;
+  }
+
+  std::size_t memory_bytes() const { return stats_.peak_open * sizeof(Entry); }
+
+ private:
+  template <class State>
+  bool accept(State& state, std::uint32_t cell) {
+    if (state.is_closed(cell)) return false;
+    state.close(cell);
+    ++stats_.expanded;
+    return true;
+  }
+
+  std::vector<Entry>& heap_;
+  std::vector<std::uint32_t>& same_f_;
+  SearchStats& stats_;
+  double current_f_ = -1.0;  ///< f of the last cell taken from the heap; none yet.
+};
 
 }  // namespace
+
+GridSearch::OpenEntry::OpenEntry(double f, float h, std::uint32_t cell)
+    : f_bits(std::bit_cast<std::uint64_t>(f)),
+      tie_break(std::uint64_t{std::bit_cast<std::uint32_t>(h)} << 32 | cell) {}
+
+double GridSearch::OpenEntry::f() const {
+  return std::bit_cast<double>(f_bits);
+}
 
 const char* to_string(PlanStatus status) {
   switch (status) {
@@ -262,6 +319,61 @@ GridSearch::GridSearch(const Grid& grid)
   build(columns_reversed_, pw, ph, [&](int x, int y) { return free_xy(x, ph - 1 - y); });
 }
 
+// The same jump rules as scan() and jump_diagonal(), tabulated by dynamic programming along
+// each direction: a cell's entry follows from that of the next cell in the direction.
+void GridSearch::build_jump_table() {
+  const int pw = padded_width_;
+  const int ph = padded_height_;
+  jump_table_.assign(blocked_.size(), JumpDistances{});
+  const Moves moves = moves_for(Connectivity::kEight, pw);
+  auto is_free = [&](int cell) { return blocked_[static_cast<std::size_t>(cell)] == 0; };
+  auto entry = [&](int cell) -> JumpDistances& {
+    return jump_table_[static_cast<std::size_t>(cell)];
+  };
+  // Continues a run by one step: a jump point one step further, or a wall one step further.
+  auto extend = [](std::int32_t next) { return next > 0 ? next + 1 : next - 1; };
+  auto for_cells = [&](int dx, int dy, auto&& visit) {
+    // Visit a cell after the cell one step along (dx, dy) from it.
+    for (int row = 1; row + 1 < ph; ++row) {
+      const int y = dy > 0 ? ph - 1 - row : row;
+      for (int column = 1; column + 1 < pw; ++column) {
+        const int x = dx > 0 ? pw - 1 - column : column;
+        const int cell = y * pw + x;
+        if (is_free(cell)) visit(cell);
+      }
+    }
+  };
+  for (std::size_t k = 0; k < 4; ++k) {  // straight: stop before a wall, or at a forced cell
+    const Move& move = moves.move[k];
+    const int step = move.offset;
+    const int side = move.dx != 0 ? pw : 1;
+    for_cells(move.dx, move.dy, [&](int cell) {
+      const int next = cell + step;
+      const bool forced = (is_free(next + side) && !is_free(next + side - step)) ||
+                          (is_free(next - side) && !is_free(next - side - step));
+      entry(cell).steps[k] = !is_free(next) ? 0 : forced ? 1 : extend(entry(next).steps[k]);
+    });
+  }
+  auto straight_index = [](int dx, int dy) -> std::size_t {
+    return dx > 0 ? 0 : dx < 0 ? 1 : dy > 0 ? 2 : 3;
+  };
+  for (std::size_t k = 4; k < 8; ++k) {  // diagonal: stop where a straight jump finds a point
+    const Move& move = moves.move[k];
+    const std::size_t along_x = straight_index(move.dx, 0);
+    const std::size_t along_y = straight_index(0, move.dy);
+    for_cells(move.dx, move.dy, [&](int cell) {
+      const int next = cell + move.offset;
+      if (!is_free(next) || !is_free(cell + move.dx) || !is_free(cell + move.dy * pw)) {
+        entry(cell).steps[k] = 0;
+        return;
+      }
+      const JumpDistances& there = entry(next);
+      entry(cell).steps[k] =
+          there.steps[along_x] > 0 || there.steps[along_y] > 0 ? 1 : extend(there.steps[k]);
+    });
+  }
+}
+
 std::uint64_t GridSearch::BitRows::window(int line, int position) const {
   const std::size_t base = static_cast<std::size_t>(line * words_per_line + (position >> 6));
   const int shift = position & 63;
@@ -338,8 +450,9 @@ namespace {
 /// deletion instead of decrease-key, and the closed set given by State.
 template <class State, class Heap>
 PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int padded_width,
-                           State& state, Heap& heap, std::uint32_t start, std::uint32_t goal,
-                           Connectivity connectivity, bool use_heuristic) {
+                           State& state, Heap& heap, std::vector<std::uint32_t>& same_f,
+                           std::uint32_t start, std::uint32_t goal, Connectivity connectivity,
+                           bool use_heuristic) {
   using Entry = typename Heap::value_type;
   PlanResult result;
   const auto pw = static_cast<std::uint32_t>(padded_width);
@@ -351,17 +464,12 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
     return eight ? octile(x - goal_x, y - goal_y)
                  : static_cast<double>(std::abs(x - goal_x) + std::abs(y - goal_y));
   };
-  auto push = [&](double g, double h_value, std::uint32_t cell) {
-    heap.push_back({g + h_value, static_cast<float>(h_value), cell});
-    std::push_heap(heap.begin(), heap.end(), HeapAfter{});
-    ++result.stats.pushed;
-    result.stats.peak_open = std::max(result.stats.peak_open, heap.size());
-  };
+  OpenSet<Entry> open(heap, same_f, result.stats);
   const Moves moves = moves_for(connectivity, padded_width);
   const unsigned move_mask = eight ? 0xFFU : 0x0FU;
   state.set(start, 0.0, start);
-  push(0.0, h(static_cast<int>(start % pw), static_cast<int>(start / pw)), start);
-  for (std::uint32_t cell; (cell = pop_open(heap, state, result.stats)) != kNone;) {
+  open.add(0.0, h(static_cast<int>(start % pw), static_cast<int>(start / pw)), start);
+  for (std::uint32_t cell; (cell = open.take(state)) != kNone;) {
     const double cell_g = state.g_of(cell);
     if (cell == goal) {
       result.status = PlanStatus::kFound;
@@ -378,7 +486,7 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
       const double g = cell_g + move.cost;
       if (!state.known(n) || g < state.g_of(n)) {
         state.set(n, g, cell);
-        push(g, h(x + move.dx, y + move.dy), n);
+        open.add(g, h(x + move.dx, y + move.dy), n);
       }
     }
   }
@@ -386,7 +494,7 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
     result.status = PlanStatus::kNoPath;
     result.reason = "the goal is not reachable from the start";
   }
-  result.stats.memory_bytes = state.memory_bytes() + result.stats.peak_open * sizeof(Entry);
+  result.stats.memory_bytes = state.memory_bytes() + open.memory_bytes();
   return result;
 }
 }  // namespace
@@ -400,14 +508,14 @@ PlanResult GridSearch::heap_search(Cell start, Cell goal, Connectivity connectiv
   const std::uint32_t g = padded(goal);
   if (closed == ClosedSet::kIndexed) {
     IndexedState state{nodes_, 2 * generation_};
-    result = run_heap_search(legal_moves_, padded_width_, state, heap_, s, g, connectivity,
+    result = run_heap_search(legal_moves_, padded_width_, state, heap_, same_f_, s, g, connectivity,
                              use_heuristic);
     if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
     return result;
   }
   HashedState state;
-  result =
-      run_heap_search(legal_moves_, padded_width_, state, heap_, s, g, connectivity, use_heuristic);
+  result = run_heap_search(legal_moves_, padded_width_, state, heap_, same_f_, s, g, connectivity,
+                           use_heuristic);
   if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
   return result;
 }
@@ -539,17 +647,87 @@ std::uint32_t GridSearch::jump_diagonal(std::uint32_t from, int dx, int dy,
   }
 }
 
-PlanResult GridSearch::jump_point_search(Cell start, Cell goal) {
+/// Jumps found online, by scanning bit rows (block-based JPS).
+class GridSearch::ScanJumps final {
+ public:
+  explicit ScanJumps(const GridSearch& search) : search_(search) {}
+  std::uint32_t straight(std::uint32_t from, int step, std::uint32_t goal) const {
+    return search_.jump_straight(from, step, goal);
+  }
+  std::uint32_t diagonal(std::uint32_t from, int dx, int dy, std::uint32_t goal) const {
+    return search_.jump_diagonal(from, dx, dy, goal);
+  }
+
+ private:
+  const GridSearch& search_;
+};
+
+/// Jumps read from the table; only the goal, which the table cannot know, is found here.
+class GridSearch::TableJumps final {
+ public:
+  explicit TableJumps(const GridSearch& search)
+      : table_(search.jump_table_), padded_width_(search.padded_width_) {}
+
+  std::uint32_t straight(std::uint32_t from, int step, std::uint32_t goal) const {
+    const std::size_t k = step == 1 ? 0 : step == -1 ? 1 : step > 0 ? 2 : 3;
+    const std::int32_t steps = table_[from].steps[k];
+    // The goal stops the jump if it lies ahead on this line no further than the stop.
+    const std::int32_t to_goal = steps_to(from, goal, step);
+    if (to_goal > 0 && to_goal <= std::abs(steps)) return goal;
+    return steps > 0 ? advance(from, step, steps) : kNone;
+  }
+
+  std::uint32_t diagonal(std::uint32_t from, int dx, int dy, std::uint32_t goal) const {
+    const int step = dx + dy * padded_width_;
+    const std::size_t k = dy > 0 ? (dx > 0 ? 4 : 5) : (dx > 0 ? 6 : 7);
+    const std::int32_t steps = table_[from].steps[k];
+    const std::int32_t reach = std::abs(steps);
+    std::int32_t stop = steps > 0 ? steps : std::numeric_limits<std::int32_t>::max();
+    // The diagonal also stops where a straight jump from it reaches the goal: on the goal's row
+    // (then along x) or on its column (then along y).
+    const int pw = padded_width_;
+    const int to_goal_x = (static_cast<int>(goal % static_cast<std::uint32_t>(pw)) -
+                           static_cast<int>(from % static_cast<std::uint32_t>(pw))) *
+                          dx;
+    const int to_goal_y = (static_cast<int>(goal / static_cast<std::uint32_t>(pw)) -
+                           static_cast<int>(from / static_cast<std::uint32_t>(pw))) *
+                          dy;
+    auto consider = [&](int at, int remaining, int straight_step) {
+      if (at < 1 || at > reach || at >= stop || remaining < 0) return;
+      const std::uint32_t cell = advance(from, step, at);
+      if (remaining == 0 || straight(cell, straight_step, goal) == goal) stop = at;
+    };
+    consider(to_goal_y, to_goal_x - to_goal_y, dx);
+    consider(to_goal_x, to_goal_y - to_goal_x, dy * pw);
+    return stop <= reach ? advance(from, step, stop) : kNone;
+  }
+
+ private:
+  /// Steps from `from` to `goal` along `step`, or 0 when the goal is not on that ray.
+  std::int32_t steps_to(std::uint32_t from, std::uint32_t goal, int step) const {
+    const auto pw = static_cast<std::uint32_t>(padded_width_);
+    if (step == 1 || step == -1) {
+      if (goal / pw != from / pw) return 0;
+      return std::max(0, (static_cast<int>(goal) - static_cast<int>(from)) * step);
+    }
+    if (goal % pw != from % pw) return 0;
+    return std::max(0, (static_cast<int>(goal) - static_cast<int>(from)) / step);
+  }
+  static std::uint32_t advance(std::uint32_t from, int step, std::int32_t steps) {
+    return static_cast<std::uint32_t>(static_cast<int>(from) + step * steps);
+  }
+
+  const std::vector<JumpDistances>& table_;
+  int padded_width_;
+};
+
+template <class Jumps>
+PlanResult GridSearch::jps_search(Cell start, Cell goal, const Jumps& jumps) {
   PlanResult result;
   if (!check_endpoints(start, goal, result)) return result;
   begin_query();
   IndexedState state{nodes_, 2 * generation_};
-  auto push = [&](double g, double h, std::uint32_t cell) {
-    heap_.push_back({g + h, static_cast<float>(h), cell});
-    std::push_heap(heap_.begin(), heap_.end(), HeapAfter{});
-    ++result.stats.pushed;
-    result.stats.peak_open = std::max(result.stats.peak_open, heap_.size());
-  };
+  OpenSet<OpenEntry> open(heap_, same_f_, result.stats);
   const std::uint32_t start_cell = padded(start);
   const std::uint32_t goal_cell = padded(goal);
   const int pw = padded_width_;
@@ -557,13 +735,13 @@ PlanResult GridSearch::jump_point_search(Cell start, Cell goal) {
     return blocked_[static_cast<std::uint32_t>(static_cast<int>(p) + offset)] == 0;
   };
   state.set(start_cell, 0.0, start_cell);
-  push(0.0, heuristic(start, goal, Connectivity::kEight), start_cell);
+  open.add(0.0, heuristic(start, goal, Connectivity::kEight), start_cell);
   struct Direction {
     int dx;
     int dy;
   };
   Direction directions[8];
-  for (std::uint32_t cell; (cell = pop_open(heap_, state, result.stats)) != kNone;) {
+  for (std::uint32_t cell; (cell = open.take(state)) != kNone;) {
     const double cell_g = state.g_of(cell);
     if (cell == goal_cell) {
       result.status = PlanStatus::kFound;
@@ -606,16 +784,16 @@ PlanResult GridSearch::jump_point_search(Cell start, Cell goal) {
     }
     for (int k = 0; k < count; ++k) {
       const auto [dx, dy] = directions[k];
-      const std::uint32_t jump = dx != 0 && dy != 0 ? jump_diagonal(cell, dx, dy, goal_cell)
-                                 : dx != 0          ? jump_straight(cell, dx, goal_cell)
-                                                    : jump_straight(cell, dy * pw, goal_cell);
+      const std::uint32_t jump = dx != 0 && dy != 0 ? jumps.diagonal(cell, dx, dy, goal_cell)
+                                 : dx != 0          ? jumps.straight(cell, dx, goal_cell)
+                                                    : jumps.straight(cell, dy * pw, goal_cell);
       if (jump == kNone || state.is_closed(jump)) continue;
       const Cell j = unpadded(jump);
       // The jump is a straight or a pure diagonal line, so its octile distance is its length.
       const double g = cell_g + octile(j.x - c.x, j.y - c.y);
       if (!state.known(jump) || g < state.g_of(jump)) {
         state.set(jump, g, cell);
-        push(g, octile(j.x - goal.x, j.y - goal.y), jump);
+        open.add(g, octile(j.x - goal.x, j.y - goal.y), jump);
       }
     }
   }
@@ -636,8 +814,18 @@ PlanResult GridSearch::jump_point_search(Cell start, Cell goal) {
       }
     }
   }
-  result.stats.memory_bytes = state.memory_bytes() + result.stats.peak_open * sizeof(OpenEntry);
+  result.stats.memory_bytes = state.memory_bytes() + open.memory_bytes();
   return result;
+}
+
+PlanResult GridSearch::jump_point_search(Cell start, Cell goal) {
+  return jps_search(start, goal, ScanJumps(*this));
+}
+
+PlanResult GridSearch::jump_point_search_plus(Cell start, Cell goal) {
+  // Built on first use, so that searches that never use it neither pay for it nor hold it.
+  if (jump_table_.empty()) build_jump_table();
+  return jps_search(start, goal, TableJumps(*this));
 }
 
 double validate_path(const Grid& grid, const std::vector<Cell>& cells, Cell start, Cell goal,

@@ -98,15 +98,27 @@ class GridSearch final {
   /// The paper's baseline: A* whose open set is a linked list scanned for the minimum.
   PlanResult astar_list(Cell start, Cell goal, Connectivity connectivity);
   /// Jump point search (Harabor and Grastien), 8-connected, no corner cutting. Optimal: returns
-  /// the same lengths as A*.
+  /// the same lengths as A*. Jumps are found online by scanning the grid 64 cells at a time, so
+  /// it needs nothing but the grid.
   PlanResult jump_point_search(Cell start, Cell goal);
+  /// JPS+: the same search over the same jump points, with every jump read from a table built
+  /// once per grid (the distance to the next jump point or wall, per cell and direction).
+  /// Identical paths and expansions to jump_point_search(); much less work per expansion.
+  PlanResult jump_point_search_plus(Cell start, Cell goal);
+  /// Bytes of the JPS+ table (8 directions x 4 bytes per cell), built by the first
+  /// jump_point_search_plus() on this grid; 0 before.
+  std::size_t jump_table_bytes() const { return jump_table_.size() * sizeof(JumpDistances); }
 
  private:
-  /// 16 bytes. Ties on f go to the smaller h, that is the larger g.
+  /// 16 bytes: f, then h, then the cell, as two integers whose order is the open-set order.
+  /// f and h are non-negative, and the bit patterns of non-negative IEEE doubles and floats sort
+  /// as the values do, so the heap compares integers without branching on each field.
   struct OpenEntry {
-    double f;
-    float h;
-    std::uint32_t cell;  ///< Padded index.
+    std::uint64_t f_bits;     ///< std::bit_cast<std::uint64_t>(f).
+    std::uint64_t tie_break;  ///< bit_cast<uint32_t>(float(h)) << 32 | padded cell index.
+    OpenEntry(double f, float h, std::uint32_t cell);
+    double f() const;
+    std::uint32_t cell() const { return static_cast<std::uint32_t>(tie_break); }
   };
 
  public:
@@ -118,6 +130,18 @@ class GridSearch final {
   };
 
  private:
+  /// Per cell and move direction (the 8-connected move order), steps to the first jump point
+  /// when positive; otherwise minus the number of legal steps before a wall. Goal-independent:
+  /// the goal is handled at query time.
+  struct JumpDistances {
+    std::int32_t steps[8];
+  };
+  class ScanJumps;
+  class TableJumps;
+  template <class Jumps>
+  PlanResult jps_search(Cell start, Cell goal, const Jumps& jumps);
+  void build_jump_table();
+
   bool check_endpoints(Cell start, Cell goal, PlanResult& result) const;
   PlanResult heap_search(Cell start, Cell goal, Connectivity connectivity, bool use_heuristic,
                          ClosedSet closed);
@@ -162,9 +186,11 @@ class GridSearch final {
   BitRows rows_reversed_;  ///< Positions grow with -x.
   BitRows columns_;        ///< Lines are columns; positions grow with y.
   BitRows columns_reversed_;
+  std::vector<JumpDistances> jump_table_;  ///< Per padded cell; JPS+.
   std::vector<NodeState> nodes_;
   std::uint32_t generation_ = 0;
   std::vector<OpenEntry> heap_;
+  std::vector<std::uint32_t> same_f_;  ///< Successors that bypass the heap (see astar()).
 };
 
 /// Checks that `cells` is a legal path from start to goal (each step one cell, free cells, no

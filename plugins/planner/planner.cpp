@@ -14,7 +14,8 @@ namespace planning = omniflow::planning;
 
 constexpr omniflow::ParamDecl kParams[] = {
     {"algorithm", ParamType::kString, "", "astar", 0, 0, "astar|jps|dijkstra",
-     "Search: heap A* (Algorithm 1), jump point search (8-connected only) or Dijkstra"},
+     "Search: heap A* (Algorithm 1), jump point search with precomputed jumps (JPS+, "
+     "8-connected only) or Dijkstra"},
     {"connectivity", ParamType::kInt, "", "8", 4, 8, nullptr, "4 or 8 neighbours"},
     {"inflation_radius_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "Robot radius r_b: cells within it of an obstacle count as blocked"},
@@ -95,7 +96,7 @@ class Planner final : public omniflow::Node {
     const planning::Cell start = cell_of(*grid, pose->x_m, pose->z_m);
     const planning::Cell target = cell_of(*grid, goal->x_m, goal->z_m);
     const planning::PlanResult result =
-        algorithm_ == Algorithm::kJps        ? search_->jump_point_search(start, target)
+        algorithm_ == Algorithm::kJps        ? search_->jump_point_search_plus(start, target)
         : algorithm_ == Algorithm::kDijkstra ? search_->dijkstra(start, target, connectivity_)
                                              : search_->astar(start, target, connectivity_);
     path.status = to_path_status(result.status);

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 
 #include <catch2/catch.hpp>
 
@@ -42,7 +43,7 @@ void check_valid(const Grid& grid, const PlanResult& result, Cell start, Cell go
 
 }  // namespace
 
-TEST_CASE("A* and JPS are optimal on every query of every MovingAI scenario file") {
+TEST_CASE("A*, JPS and JPS+ are optimal on every query of every MovingAI scenario file") {
   const auto dir = movingai_dir();
   if (!std::filesystem::is_directory(dir)) {
     if (std::getenv("CI") != nullptr) FAIL("MovingAI data not found at " << dir);
@@ -80,6 +81,13 @@ TEST_CASE("A* and JPS are optimal on every query of every MovingAI scenario file
       REQUIRE(jps.status == PlanStatus::kFound);
       CHECK(jps.length == Approx(s.optimal_length).epsilon(1e-5));
       check_valid(grid, jps, s.start, s.goal, Connectivity::kEight);
+      // JPS+ reads the same jumps from its table: the same jump points, so the same expansions
+      // and the same path, not merely the same length.
+      const PlanResult jps_plus = search.jump_point_search_plus(s.start, s.goal);
+      REQUIRE(jps_plus.status == PlanStatus::kFound);
+      CHECK(jps_plus.stats.expanded == jps.stats.expanded);
+      CHECK(jps_plus.length == jps.length);
+      CHECK((jps_plus.cells == jps.cells));
       ++queries;
     }
   }
@@ -120,6 +128,45 @@ TEST_CASE("every variant finds the same optimal lengths on a warehouse map") {
   }
 }
 
+// Small seeded random grids reach the corners of the jump rules that large maps rarely do:
+// goals on the border, beside obstacles, on the start's row, column or diagonal.
+TEST_CASE("on random small grids JPS+ takes exactly the JPS path, and both match A*") {
+  std::mt19937 random(2024);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  int compared = 0;
+  for (int map = 0; map < 300; ++map) {
+    const int width = 3 + static_cast<int>(unit(random) * 20);
+    const int height = 3 + static_cast<int>(unit(random) * 20);
+    const double density = 0.05 + 0.35 * unit(random);
+    Grid grid(width, height);
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x)
+        grid.set_blocked({x, y}, unit(random) < density);
+    }
+    GridSearch search(grid);
+    std::uniform_int_distribution<int> column(0, width - 1);
+    std::uniform_int_distribution<int> row(0, height - 1);
+    for (int query = 0; query < 20; ++query) {
+      const Cell start{column(random), row(random)};
+      const Cell goal{column(random), row(random)};
+      INFO("map " << map << " (" << start.x << "," << start.y << ") -> (" << goal.x << "," << goal.y
+                  << ")");
+      const auto astar = search.astar(start, goal, Connectivity::kEight);
+      const auto jps = search.jump_point_search(start, goal);
+      const auto jps_plus = search.jump_point_search_plus(start, goal);
+      REQUIRE(jps.status == astar.status);
+      REQUIRE(jps_plus.status == astar.status);
+      if (astar.status != PlanStatus::kFound) continue;
+      CHECK(jps.length == Approx(astar.length).epsilon(1e-12));
+      CHECK((jps_plus.cells == jps.cells));
+      CHECK(jps_plus.stats.expanded == jps.stats.expanded);
+      check_valid(grid, jps_plus, start, goal, Connectivity::kEight);
+      ++compared;
+    }
+  }
+  CHECK(compared > 1000);
+}
+
 TEST_CASE("no corner cutting: a diagonal past an obstacle corner is not taken") {
   const Grid grid = parse({
       "..",
@@ -130,6 +177,7 @@ TEST_CASE("no corner cutting: a diagonal past an obstacle corner is not taken") 
   REQUIRE(result.status == PlanStatus::kFound);
   CHECK(result.length == 2.0);  // around the corner, not sqrt(2) through it
   CHECK(search.jump_point_search({0, 0}, {1, 1}).length == 2.0);
+  CHECK(search.jump_point_search_plus({0, 0}, {1, 1}).length == 2.0);
 }
 
 TEST_CASE("no path, blocked endpoints and out-of-map are results with a reason") {
@@ -144,6 +192,7 @@ TEST_CASE("no path, blocked endpoints and out-of-map are results with a reason")
   CHECK(result.cells.empty());
   CHECK(result.reason == "the goal is not reachable from the start");
   CHECK(search.jump_point_search({0, 0}, {2, 2}).status == PlanStatus::kNoPath);
+  CHECK(search.jump_point_search_plus({0, 0}, {2, 2}).status == PlanStatus::kNoPath);
   CHECK(search.astar_list({0, 0}, {2, 2}, Connectivity::kFour).status == PlanStatus::kNoPath);
   result = search.astar({1, 0}, {2, 2}, Connectivity::kEight);
   CHECK(result.status == PlanStatus::kStartBlocked);
@@ -158,8 +207,9 @@ TEST_CASE("no path, blocked endpoints and out-of-map are results with a reason")
 TEST_CASE("start equal to goal is a path of one cell") {
   const Grid grid = parse({"..."});
   GridSearch search(grid);
-  for (const auto& result : {search.astar({1, 0}, {1, 0}, Connectivity::kEight),
-                             search.jump_point_search({1, 0}, {1, 0})}) {
+  for (const auto& result :
+       {search.astar({1, 0}, {1, 0}, Connectivity::kEight),
+        search.jump_point_search({1, 0}, {1, 0}), search.jump_point_search_plus({1, 0}, {1, 0})}) {
     CHECK(result.status == PlanStatus::kFound);
     CHECK(result.length == 0.0);
     CHECK(result.cells.size() == 1);
