@@ -291,7 +291,7 @@ int main(int argc, char** argv) {
     fmt::print(
         "\nFig. 10 reproduction: warehouse-like grids (seed 7), 50 fixed start/goal pairs each\n");
     fmt::print("  {:<14} {:>14} {:>14} {:>14} {:>12} {:>14}\n", "grid", "list A* us", "heap A* us",
-             "Dijkstra us", "heap/list", "Dijkstra/list");
+               "Dijkstra us", "heap/list", "Dijkstra/list");
   }
   std::vector<std::pair<std::string, Grid>> fig10;
   for (auto [w, h] : {std::pair{168, 120}, std::pair{336, 240}, std::pair{672, 480}}) {
