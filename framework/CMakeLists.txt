@@ -19,9 +19,10 @@ add_library(omniflow_framework STATIC
   src/plugin_registry.cpp
   src/scheduler.cpp)
 find_package(Boost 1.74 REQUIRED)  # header-only Boost.CRC for MCAP
+find_package(zstd 1.4 REQUIRED CONFIG)  # MCAP chunk compression (libzstd-dev)
 target_link_libraries(omniflow_framework
   PUBLIC omniflow_plugin_api yaml-cpp fmt::fmt Threads::Threads ${CMAKE_DL_LIBS}
-  PRIVATE Boost::headers
+  PRIVATE Boost::headers zstd::libzstd_shared
   PRIVATE omniflow_warnings)
 target_compile_definitions(omniflow_framework PRIVATE
   OMNIFLOW_BUILD_PLUGIN_DIR="${OMNIFLOW_PLUGIN_OUTPUT_DIR}"

@@ -29,12 +29,13 @@ using omniflow::testing::run_cli;
 const std::filesystem::path kGraph =
     std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml";
 
-std::filesystem::path record_tour(const std::string& label, double seconds) {
+std::filesystem::path record_tour(const std::string& label, double seconds,
+                                  const std::string& options = "") {
   const auto file = omniflow::testing::make_temp_dir(label) / "tour.mcap";
   std::string out;
   const int code = run_cli(fmt::format("run -q {} --duration {} --set mission.report_png=\"''\" "
-                                       "--record {}",
-                                       kGraph.string(), seconds, file.string()),
+                                       "--record {} {}",
+                                       kGraph.string(), seconds, file.string(), options),
                            out);
   INFO(out);
   REQUIRE(code == 0);
@@ -182,6 +183,31 @@ TEST_CASE("only the chosen channels are recorded, and a wrong name is a usage er
   CHECK_THAT(out, Catch::Contains("--record-channel robot.pose: no such channel (the graph has:"));
 }
 
+TEST_CASE("zstd chunks hold exactly the messages of uncompressed ones, in less space") {
+  const auto zstd_file = record_tour("zstd", 5);
+  const auto plain_file = record_tour("plain", 5, "--record-compression none");
+  const auto zstd_log = omniflow::mcap::read(zstd_file);
+  const auto plain_log = omniflow::mcap::read(plain_file);
+  CHECK(zstd_log.complete);
+  CHECK(zstd_log.compression == "zstd");
+  CHECK(plain_log.compression.empty());
+  REQUIRE(zstd_log.messages.size() == plain_log.messages.size());
+  for (std::size_t k = 0; k < zstd_log.messages.size(); ++k) {
+    INFO("message " << k);
+    CHECK(zstd_log.messages[k].log_time_ns == plain_log.messages[k].log_time_ns);
+    CHECK(zstd_log.messages[k].channel_id == plain_log.messages[k].channel_id);
+    CHECK((zstd_log.messages[k].data == plain_log.messages[k].data));
+  }
+  CHECK(zstd_log.chunk_bytes_uncompressed == plain_log.chunk_bytes_stored);
+  CHECK(zstd_log.chunk_bytes_stored < plain_log.chunk_bytes_stored);
+  std::string out;
+  CHECK(run_cli("log info " + zstd_file.string(), out) == 0);
+  CHECK_THAT(out, Catch::Contains("chunks:    zstd,"));
+  CHECK(run_cli("run -q " + kGraph.string() + " --record x.mcap --record-compression lz4", out) ==
+        2);  // a usage error, like every bad option
+  CHECK_THAT(out, Catch::Contains("--record-compression"));
+}
+
 TEST_CASE("a log cut short, a damaged chunk and an older schema give clear errors, no crash") {
   const auto file = record_tour("damage", 20);
   const auto bytes = bytes_of(file);
@@ -204,17 +230,28 @@ TEST_CASE("a log cut short, a damaged chunk and an older schema give clear error
   CHECK(run_cli("log info " + (dir / "cut.mcap").string(), out) == 5);
   CHECK_THAT(out, Catch::Contains("INCOMPLETE"));
 
-  // One flipped byte inside the second chunk: that chunk is dropped with a CRC error, the others
-  // are kept.
+  // One flipped byte inside a chunk: that chunk is dropped (it no longer decompresses, or its
+  // CRC fails), the others are kept.
   auto damaged = bytes;
   damaged[bytes.size() / 4] ^= 0x40;
   write_bytes(dir / "damaged.mcap", damaged);
   const auto repaired = omniflow::mcap::read(dir / "damaged.mcap");
   CHECK_FALSE(repaired.complete);
   CHECK(repaired.chunks == complete.chunks - 1);
-  bool crc_named = false;
+  bool damage_named = false;
   for (const auto& p : repaired.problems)
-    crc_named |= p.find("fails its CRC") != std::string::npos;
+    damage_named |= p.find("(damaged): its messages are skipped") != std::string::npos;
+  CHECK(damage_named);
+
+  // The same in an uncompressed log: there only the CRC can tell.
+  const auto plain_file = record_tour("damage-plain", 5, "--record-compression none");
+  auto plain = bytes_of(plain_file);
+  REQUIRE(omniflow::mcap::read(plain_file).compression.empty());
+  plain[plain.size() / 4] ^= 0x40;
+  write_bytes(dir / "damaged-plain.mcap", plain);
+  bool crc_named = false;
+  for (const auto& p : omniflow::mcap::read(dir / "damaged-plain.mcap").problems)
+    crc_named |= p.find("fails its CRC (damaged)") != std::string::npos;
   CHECK(crc_named);
 
   // Not MCAP at all, and no file.
@@ -258,17 +295,19 @@ TEST_CASE("after kill -9 mid-run every finished chunk is readable") {
   pid_t pid = 0;
   REQUIRE(posix_spawn(&pid, cli.c_str(), &actions, nullptr, argv.data(), environ) == 0);
   posix_spawn_file_actions_destroy(&actions);
-  // Kill once the file holds more than two 1 MiB chunks' worth, however long a loaded machine
-  // takes to get there (about 4 s when idle); the kill then lands in the middle of a chunk.
-  constexpr std::uintmax_t kTwoChunks = 2'500'000;
+  // Kill once two chunks are on disk, however long a loaded machine takes to get there (about
+  // 4 s when idle); the kill then lands while the third is being filled.
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  auto written = [&] {
-    std::error_code missing;  // file_size() answers -1 until the recorder has created the file
-    const auto size = std::filesystem::file_size(file, missing);
-    return missing ? std::uintmax_t{0} : size;
+  auto chunks_on_disk = [&]() -> std::uint64_t {
+    if (!std::filesystem::exists(file)) return 0;
+    try {
+      return omniflow::mcap::read(file).chunks;
+    } catch (const std::runtime_error&) {
+      return 0;  // not even the magic yet
+    }
   };
-  while (written() < kTwoChunks && std::chrono::steady_clock::now() < give_up)
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  while (chunks_on_disk() < 2 && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
   REQUIRE(kill(pid, SIGKILL) == 0);
   int status = 0;
   REQUIRE(waitpid(pid, &status, 0) == pid);
@@ -318,6 +357,7 @@ TEST_CASE("Foxglove's own MCAP and CDR libraries index and decode the log") {
   for (const auto& m : log.messages)
     ++counts[m.channel_id];
   CHECK_THAT(out, Catch::Contains(fmt::format("\"chunks\":{}", log.chunks)));
+  CHECK_THAT(out, Catch::Contains("\"compression\":\"zstd\""));
   for (const auto& [id, channel] : log.channels) {
     if (counts[id] == 0) continue;  // no message, no entry
     INFO(channel.topic);

@@ -81,6 +81,14 @@ int log_info(const std::string& file) {
   fmt::print("size:      {:.2f} MiB ({} bytes), {} chunks\n",
              static_cast<double>(contents.file_bytes) / (1 << 20), contents.file_bytes,
              contents.chunks);
+  if (contents.chunk_bytes_stored > 0) {
+    fmt::print("chunks:    {}, {:.2f} MiB of records stored as {:.2f} MiB ({:.1f}x)\n",
+               contents.compression.empty() ? "uncompressed" : contents.compression,
+               static_cast<double>(contents.chunk_bytes_uncompressed) / (1 << 20),
+               static_cast<double>(contents.chunk_bytes_stored) / (1 << 20),
+               static_cast<double>(contents.chunk_bytes_uncompressed) /
+                   static_cast<double>(contents.chunk_bytes_stored));
+  }
   fmt::print("state:     {}\n",
              contents.complete ? "complete" : "INCOMPLETE: recovered what was readable");
   fmt::print("messages:  {}\n", contents.messages.size());

@@ -273,6 +273,7 @@ class Observers final : public MessageObserver {
 struct RecordOptions {
   std::string file;
   std::vector<std::string> channels;
+  std::string compression = "zstd";
 };
 
 int command_run(const std::string& file, const std::vector<std::string>& overrides, bool quiet,
@@ -290,6 +291,7 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
       Recorder::Options options;
       options.file = record.file;
       options.channels = record.channels;
+      options.compression = mcap::parse_compression(record.compression);
       std::string joined;
       for (const auto& o : overrides)
         joined += (joined.empty() ? "" : "\n") + o;
@@ -484,6 +486,9 @@ int main(int argc, char** argv) {
   run->add_option("--record", record.file, "Record to this MCAP file (every channel by default)");
   run->add_option("--record-channel", record.channels,
                   "Record only this channel (node.port); repeat for more");
+  run->add_option("--record-compression", record.compression,
+                  "Chunk compression: zstd (default) or none")
+      ->check(CLI::IsMember({"zstd", "none"}));
 
   auto* log = app.add_subcommand("log", "Inspect and export MCAP recordings");
   log->require_subcommand(1);

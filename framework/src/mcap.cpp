@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
+#include <zstd.h>
 
 namespace omniflow::mcap {
 namespace {
@@ -233,12 +234,26 @@ void Writer::flush() {
   body.put(chunk_end_);
   body.put(static_cast<std::uint64_t>(chunk_.size()));
   body.put(crc32(chunk_));
-  body.string("");  // uncompressed
-  body.put(static_cast<std::uint64_t>(chunk_.size()));
-  body.raw(chunk_);
+  std::span<const std::uint8_t> stored = chunk_;
+  if (options_.compression == Compression::kZstd) {
+    compressed_.resize(ZSTD_compressBound(chunk_.size()));
+    const std::size_t size =
+        ZSTD_compress(compressed_.data(), compressed_.size(), chunk_.data(), chunk_.size(), 3);
+    if (ZSTD_isError(size) != 0U) {
+      error_ =
+          fmt::format("{}: zstd compression failed: {}", path_.string(), ZSTD_getErrorName(size));
+      return;
+    }
+    stored = std::span<const std::uint8_t>(compressed_.data(), size);
+    body.string("zstd");
+  } else {
+    body.string("");
+  }
+  body.put(static_cast<std::uint64_t>(stored.size()));
+  body.raw(stored);
   const std::uint64_t at = offset_;
   write_record(kChunk, body.out);
-  ChunkIndex index{chunk_start_, chunk_end_, at, offset_ - at, chunk_.size(), {}, 0};
+  ChunkIndex index{chunk_start_, chunk_end_, at, offset_ - at, stored.size(), chunk_.size(), {}, 0};
   // Message Index records, one per channel, right after their chunk: indexed readers need them.
   const std::uint64_t indexes_start = offset_;
   for (const auto& [channel, entries] : chunk_messages_) {
@@ -314,8 +329,8 @@ void Writer::close() {
       index.put(offset);
     }
     index.put(c.message_index_length);
-    index.string("");
-    index.put(c.uncompressed_size);  // compressed size = uncompressed: no compression
+    index.string(options_.compression == Compression::kZstd ? "zstd" : "");
+    index.put(c.compressed_size);
     index.put(c.uncompressed_size);
     indexes.push_back(index.out);
   }
@@ -399,20 +414,43 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
       const auto uncompressed_size = c.get<std::uint64_t>();
       const auto expected_crc = c.get<std::uint32_t>();
       const std::string compression = c.string();
-      const auto records = c.take(c.get<std::uint64_t>());
+      const auto stored = c.take(c.get<std::uint64_t>());
       if (!c.ok) {
         out.problems.push_back(fmt::format("chunk at byte {} is malformed: skipped", at));
         out.whole_until_ns = std::min(out.whole_until_ns, start_time);
         break;
       }
-      if (!compression.empty()) {
+      if (!compression.empty() && compression != "zstd") {
         out.problems.push_back(
             fmt::format("chunk at byte {} is compressed with '{}', which this reader does not "
-                        "support: skipped",
+                        "support (only zstd): skipped",
                         at, compression));
         out.whole_until_ns = std::min(out.whole_until_ns, start_time);
         break;
       }
+      std::span<const std::uint8_t> records = stored;
+      std::vector<std::uint8_t> decompressed;
+      if (compression == "zstd") {
+        // The size comes from the file: it must agree with the zstd frame's own header, and
+        // stay under 1 GiB (chunks are about 1 MiB), before anything is allocated for it.
+        const bool plausible =
+            uncompressed_size <= (std::uint64_t{1} << 30) &&
+            ZSTD_getFrameContentSize(stored.data(), stored.size()) == uncompressed_size;
+        std::size_t size = 0;
+        if (plausible) {
+          decompressed.resize(uncompressed_size);
+          size = ZSTD_decompress(decompressed.data(), decompressed.size(), stored.data(),
+                                 stored.size());
+        }
+        if (!plausible || ZSTD_isError(size) != 0U || size != uncompressed_size) {
+          out.problems.push_back(fmt::format(
+              "chunk at byte {} does not decompress (damaged): its messages are skipped", at));
+          out.whole_until_ns = std::min(out.whole_until_ns, start_time);
+          break;
+        }
+        records = decompressed;
+      }
+      out.compression = out.chunks == 0 || out.compression == compression ? compression : "mixed";
       if (records.size() != uncompressed_size ||
           (expected_crc != 0 && crc32(records) != expected_crc)) {
         out.problems.push_back(
@@ -421,6 +459,8 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
         break;
       }
       ++out.chunks;
+      out.chunk_bytes_stored += stored.size();
+      out.chunk_bytes_uncompressed += records.size();
       parse_records(records, 0, true, out, data_end);
       break;
     }
@@ -517,6 +557,13 @@ Contents read(const std::filesystem::path& file) {
   if (data_end && !tail_ok) out.problems.push_back("the file has no summary or closing magic");
   out.complete = data_end && tail_ok && out.problems.empty();
   return out;
+}
+
+Writer::Compression parse_compression(const std::string& name) {
+  if (name == "zstd") return Writer::Compression::kZstd;
+  if (name == "none") return Writer::Compression::kNone;
+  throw std::invalid_argument(
+      fmt::format("unknown compression '{}' (choose 'zstd' or 'none')", name));
 }
 
 }  // namespace omniflow::mcap

@@ -50,7 +50,8 @@ Recorder::Recorder(const ResolvedGraph& graph, Options options) : graph_(graph) 
     }
   }
   writer_ = std::make_unique<mcap::Writer>(
-      options.file, mcap::Writer::Options{options.chunk_bytes, "", "omniflow"});
+      options.file,
+      mcap::Writer::Options{options.chunk_bytes, options.compression, "", "omniflow"});
   if (!options.run_metadata.empty()) writer_->add_metadata("omniflow.run", options.run_metadata);
   std::map<std::string, std::uint16_t> schema_ids;
   mcap_channel_.assign(graph.channels.size(), -1);

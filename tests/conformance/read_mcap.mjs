@@ -3,6 +3,7 @@
 // in the file. Prints one JSON line: per topic the message count and the first message decoded.
 import { open } from "node:fs/promises";
 import { McapIndexedReader } from "@mcap/core";
+import { decompress as zstdDecompress } from "fzstd";
 import idlParser from "@foxglove/omgidl-parser";
 import idlSerialization from "@foxglove/omgidl-serialization";
 
@@ -19,7 +20,17 @@ const readable = {
     return buffer;
   },
 };
-const reader = await McapIndexedReader.Initialize({ readable });
+// zstd chunks are decompressed by an independent implementation (fzstd), not by our libzstd.
+const decompressHandlers = {
+  zstd: (buffer, decompressedSize) => {
+    const out = zstdDecompress(buffer);
+    if (BigInt(out.byteLength) !== decompressedSize) {
+      throw new Error(`zstd chunk: ${out.byteLength} bytes, expected ${decompressedSize}`);
+    }
+    return out;
+  },
+};
+const reader = await McapIndexedReader.Initialize({ readable, decompressHandlers });
 const decoders = new Map();
 for (const [id, channel] of reader.channelsById) {
   const schema = reader.schemasById.get(channel.schemaId);
@@ -42,5 +53,6 @@ const replacer = (_key, value) => {
   if (ArrayBuffer.isView(value)) return Array.from(value).slice(0, 8);
   return value;
 };
-console.log(JSON.stringify({ chunks: reader.chunkIndexes.length, topics }, replacer));
+const compression = [...new Set(reader.chunkIndexes.map((c) => c.compression))].join(",");
+console.log(JSON.stringify({ chunks: reader.chunkIndexes.length, compression, topics }, replacer));
 await file.close();

@@ -28,6 +28,7 @@ class Recorder final : public MessageObserver {
     std::vector<std::string> channels;
     std::size_t ring_bytes = std::size_t{64} << 20;
     std::size_t chunk_bytes = std::size_t{1} << 20;
+    mcap::Writer::Compression compression = mcap::Writer::Compression::kZstd;
     /// false: no writer thread; the ring is drained only by finish(). For tests that measure
     /// the scheduler thread's side alone.
     bool background_writer = true;
