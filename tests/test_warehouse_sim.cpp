@@ -132,3 +132,13 @@ TEST_CASE("a robot that strays from its plan asks for a new one, and the mission
   CHECK(tracking_after_replan);
   CHECK(outcome.scalars.count("robot.collisions") == 0);
 }
+
+TEST_CASE("a run that ends mid-mission reports the goal under way, and the ones not attempted") {
+  std::string out;
+  CHECK(omniflow::testing::run_cli(
+            "run -q " + kGraph.string() + " --duration 6 --set mission.report_png=\"''\"", out) ==
+        0);
+  CHECK_THAT(out, Catch::Contains("mission: 0 of 4 goals reached, 6.0 s of logical time"));
+  CHECK_THAT(out, Catch::Contains("1. aisle 1 (10.00, 5.25): under way for"));
+  CHECK_THAT(out, Catch::Contains("2. aisle 3 (19.00, 12.25): not attempted"));
+}

@@ -225,6 +225,15 @@ class Mission final : public omniflow::Node {
     for (std::size_t k = 0; k < goals_.size(); ++k) {
       const Result& r = results_[k];
       const mission::Goal& g = goals_[k];
+      if (r.outcome == Outcome::kPending && k == current_ && requested_) {
+        // The run ended (a duration, a stop) while the robot was on its way.
+        fmt::print(
+            "  {}. {} ({:.2f}, {:.2f}): under way for {:.1f} s when the run ended, {} "
+            "re-plan(s)\n",
+            k + 1, g.name, g.x_m, g.z_m, static_cast<double>(now_ns_ - r.started_ns) * 1e-9,
+            r.replans);
+        continue;
+      }
       if (r.outcome == Outcome::kPending) {
         fmt::print("  {}. {} ({:.2f}, {:.2f}): not attempted\n", k + 1, g.name, g.x_m, g.z_m);
         continue;
