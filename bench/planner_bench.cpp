@@ -230,6 +230,10 @@ void compare(const std::string& name, const Grid& grid, const std::vector<Query>
   auto hashed = [&](const Query& q) {
     return search.astar(q.start, q.goal, Connectivity::kEight, ClosedSet::kHashed);
   };
+  auto lazy = [&](const Query& q) {
+    return search.astar(q.start, q.goal, Connectivity::kEight, ClosedSet::kIndexed,
+                        HeapUpdate::kLazyDeletion);
+  };
   auto dijkstra = [&](const Query& q) {
     return search.dijkstra(q.start, q.goal, Connectivity::kEight);
   };
@@ -243,6 +247,8 @@ void compare(const std::string& name, const Grid& grid, const std::vector<Query>
   const Timing peer = time_boost(boost_grid, queries, expected);
   row(name, queries.size(), "Boost.Graph astar_search", peer, peer.mean_us);
   row(name, queries.size(), "heap A*, indexed closed", heap, peer.mean_us);
+  row(name, queries.size(), "heap A*, lazy deletion",
+      time_queries(queries, expected, lazy, "lazy deletion"), peer.mean_us);
   row(name, queries.size(), "heap A*, hashed closed",
       time_queries(queries, expected, hashed, "hashed"), peer.mean_us);
   const Timing jps_timing = time_queries(queries, expected, jps, "JPS");

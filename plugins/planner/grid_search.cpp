@@ -11,6 +11,7 @@
 #include <span>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -53,14 +54,20 @@ double octile(int dx, int dy) {
 struct IndexedState {
   std::vector<GridSearch::NodeState>& nodes;
   std::uint32_t open_mark;  ///< 2 * generation.
+  /// Per cell, its index in the heap (decrease-key). Never reset: a stale index is recognised
+  /// because the heap entry there belongs to another cell.
+  std::vector<std::uint32_t>& heap_positions;
 
+  std::uint32_t& heap_position(std::uint32_t c) { return heap_positions[c]; }
   bool known(std::uint32_t c) const { return nodes[c].visit >= open_mark; }
   double g_of(std::uint32_t c) const { return nodes[c].g; }
   std::uint32_t parent_of(std::uint32_t c) const { return nodes[c].parent; }
   void set(std::uint32_t c, double g, std::uint32_t from) { nodes[c] = {g, from, open_mark}; }
   bool is_closed(std::uint32_t c) const { return nodes[c].visit == open_mark + 1; }
   void close(std::uint32_t c) { nodes[c].visit = open_mark + 1; }
-  std::size_t memory_bytes() const { return nodes.size() * sizeof(GridSearch::NodeState); }
+  std::size_t memory_bytes() const {
+    return nodes.size() * (sizeof(GridSearch::NodeState) + sizeof(std::uint32_t));
+  }
 };
 
 /// g and parent in hash maps, for the cells the search touches.
@@ -68,14 +75,21 @@ struct HashedState {
   struct Entry {
     double g;
     std::uint32_t parent;
+    std::uint32_t heap_position;
   };
   std::unordered_map<std::uint32_t, Entry> nodes;
+
+  std::uint32_t& heap_position(std::uint32_t c) { return nodes.at(c).heap_position; }
   std::unordered_set<std::uint32_t> closed_cells;
 
   bool known(std::uint32_t c) const { return nodes.contains(c); }
   double g_of(std::uint32_t c) const { return nodes.at(c).g; }
   std::uint32_t parent_of(std::uint32_t c) const { return nodes.at(c).parent; }
-  void set(std::uint32_t c, double value, std::uint32_t from) { nodes[c] = {value, from}; }
+  void set(std::uint32_t c, double value, std::uint32_t from) {
+    auto& entry = nodes[c];
+    entry.g = value;
+    entry.parent = from;
+  }
   bool is_closed(std::uint32_t c) const { return closed_cells.contains(c); }
   void close(std::uint32_t c) { closed_cells.insert(c); }
   std::size_t memory_bytes() const {
@@ -160,7 +174,7 @@ class OpenSet final {
     same_f_.clear();
   }
 
-  void add(double g, double h, std::uint32_t cell) {
+  void add(double g, double h, std::uint32_t cell, bool /*was_open*/ = false) {
     ++stats_.pushed;
     const double f = g + h;
     if (f <= current_f_) {
@@ -205,6 +219,99 @@ class OpenSet final {
   std::vector<std::uint32_t>& same_f_;
   SearchStats& stats_;
   double current_f_ = -1.0;  ///< f of the last cell taken from the heap; none yet.
+};
+
+/// The same open set with decrease-key instead of lazy deletion: each cell knows its index in
+/// the heap, so an improved cell moves up in place rather than being pushed again. Where many
+/// cells are improved after they are first reached (rooms, random obstacles) this saves the
+/// stale pops; a pop moves its hole down to a leaf choosing the better child (one comparison
+/// per level) and then sifts the last entry up from there, as libstdc++'s pop_heap does.
+template <class Entry, class State>
+class DecreaseKeyOpenSet final {
+ public:
+  DecreaseKeyOpenSet(std::vector<Entry>& heap, std::vector<std::uint32_t>& same_f, State& state,
+                     SearchStats& stats)
+      : heap_(heap), same_f_(same_f), state_(state), stats_(stats) {
+    heap_.clear();
+    same_f_.clear();
+  }
+
+  /// `was_open`: the cell had a g before this one (so it may be in the heap already).
+  void add(double g, double h, std::uint32_t cell, bool was_open) {
+    ++stats_.pushed;
+    const double f = g + h;
+    if (f <= current_f_) {
+      // As good as the cell being expanded: the stack. A heap entry it may still have is
+      // found closed when it comes up.
+      same_f_.push_back(cell);
+    } else {
+      const Entry entry{f, static_cast<float>(h), cell};
+      const std::uint32_t at = was_open ? state_.heap_position(cell) : kNone;
+      if (at < heap_.size() && heap_[at].cell() == cell) {
+        sift_up(at, entry);  // f only decreases: the entry can only move up
+      } else {
+        heap_.push_back(entry);
+        sift_up(static_cast<std::uint32_t>(heap_.size() - 1), entry);
+      }
+    }
+    stats_.peak_open = std::max(stats_.peak_open, heap_.size() + same_f_.size());
+  }
+
+  std::uint32_t take(State& state) {
+    while (!same_f_.empty()) {
+      const std::uint32_t cell = same_f_.back();
+      same_f_.pop_back();
+      if (accept(state, cell)) return cell;
+    }
+    while (!heap_.empty()) {
+      const Entry top = heap_.front();
+      const Entry last = heap_.back();
+      heap_.pop_back();
+      if (!heap_.empty()) sift_down_from_root(last);
+      current_f_ = top.f();
+      if (accept(state, top.cell())) return top.cell();
+    }
+    return kNone;
+  }
+
+  std::size_t memory_bytes() const { return stats_.peak_open * sizeof(Entry); }
+
+ private:
+  void place(std::uint32_t at, const Entry& entry) {
+    heap_[at] = entry;
+    state_.heap_position(entry.cell()) = at;
+  }
+  void sift_up(std::uint32_t at, const Entry& entry) {
+    while (at > 0) {
+      const std::uint32_t parent = (at - 1) / 2;
+      if (!HeapAfter{}(heap_[parent], entry)) break;
+      place(at, heap_[parent]);
+      at = parent;
+    }
+    place(at, entry);
+  }
+  void sift_down_from_root(const Entry& entry) {
+    const auto size = static_cast<std::uint32_t>(heap_.size());
+    std::uint32_t hole = 0;
+    for (std::uint32_t child = 1; child < size; child = 2 * hole + 1) {
+      if (child + 1 < size && HeapAfter{}(heap_[child], heap_[child + 1])) ++child;
+      place(hole, heap_[child]);
+      hole = child;
+    }
+    sift_up(hole, entry);
+  }
+  bool accept(State& state, std::uint32_t cell) {
+    if (state.is_closed(cell)) return false;
+    state.close(cell);
+    ++stats_.expanded;
+    return true;
+  }
+
+  std::vector<Entry>& heap_;
+  std::vector<std::uint32_t>& same_f_;
+  State& state_;
+  SearchStats& stats_;
+  double current_f_ = -1.0;
 };
 
 }  // namespace
@@ -270,7 +377,8 @@ GridSearch::GridSearch(const Grid& grid)
           static_cast<std::size_t>(grid.width() + 2) * static_cast<std::size_t>(grid.height() + 2),
           1),
       padded_height_(grid.height() + 2),
-      nodes_(blocked_.size(), NodeState{0.0, kNone, 0}) {
+      nodes_(blocked_.size(), NodeState{0.0, kNone, 0}),
+      heap_positions_(blocked_.size(), kNone) {
   for (int y = 0; y < grid.height(); ++y) {
     for (int x = 0; x < grid.width(); ++x) {
       blocked_[padded({x, y})] = grid.blocked({x, y}) ? 1 : 0;
@@ -448,12 +556,11 @@ bool GridSearch::check_endpoints(Cell start, Cell goal, PlanResult& result) cons
 namespace {
 /// Algorithm 1 of the paper with a binary heap: the open set ordered by f = g + h, lazy
 /// deletion instead of decrease-key, and the closed set given by State.
-template <class State, class Heap>
+template <class Open, class State, class Heap>
 PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int padded_width,
                            State& state, Heap& heap, std::vector<std::uint32_t>& same_f,
                            std::uint32_t start, std::uint32_t goal, Connectivity connectivity,
                            bool use_heuristic) {
-  using Entry = typename Heap::value_type;
   PlanResult result;
   const auto pw = static_cast<std::uint32_t>(padded_width);
   const int goal_x = static_cast<int>(goal % pw);
@@ -464,11 +571,18 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
     return eight ? octile(x - goal_x, y - goal_y)
                  : static_cast<double>(std::abs(x - goal_x) + std::abs(y - goal_y));
   };
-  OpenSet<Entry> open(heap, same_f, result.stats);
+  Open open = [&] {
+    if constexpr (std::is_constructible_v<Open, Heap&, std::vector<std::uint32_t>&, State&,
+                                          SearchStats&>) {
+      return Open(heap, same_f, state, result.stats);
+    } else {
+      return Open(heap, same_f, result.stats);
+    }
+  }();
   const Moves moves = moves_for(connectivity, padded_width);
   const unsigned move_mask = eight ? 0xFFU : 0x0FU;
   state.set(start, 0.0, start);
-  open.add(0.0, h(static_cast<int>(start % pw), static_cast<int>(start / pw)), start);
+  open.add(0.0, h(static_cast<int>(start % pw), static_cast<int>(start / pw)), start, false);
   for (std::uint32_t cell; (cell = open.take(state)) != kNone;) {
     const double cell_g = state.g_of(cell);
     if (cell == goal) {
@@ -484,9 +598,10 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
       const auto n = static_cast<std::uint32_t>(static_cast<int>(cell) + move.offset);
       if (state.is_closed(n)) continue;
       const double g = cell_g + move.cost;
-      if (!state.known(n) || g < state.g_of(n)) {
+      const bool was_open = state.known(n);
+      if (!was_open || g < state.g_of(n)) {
         state.set(n, g, cell);
-        open.add(g, h(x + move.dx, y + move.dy), n);
+        open.add(g, h(x + move.dx, y + move.dy), n, was_open);
       }
     }
   }
@@ -500,39 +615,47 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
 }  // namespace
 
 PlanResult GridSearch::heap_search(Cell start, Cell goal, Connectivity connectivity,
-                                   bool use_heuristic, ClosedSet closed) {
+                                   bool use_heuristic, ClosedSet closed, HeapUpdate update) {
   PlanResult result;
   if (!check_endpoints(start, goal, result)) return result;
   begin_query();
   const std::uint32_t s = padded(start);
   const std::uint32_t g = padded(goal);
-  if (closed == ClosedSet::kIndexed) {
-    IndexedState state{nodes_, 2 * generation_};
-    result = run_heap_search(legal_moves_, padded_width_, state, heap_, same_f_, s, g, connectivity,
-                             use_heuristic);
+  auto search = [&](auto& state) {
+    using State = std::remove_reference_t<decltype(state)>;
+    result = update == HeapUpdate::kDecreaseKey
+                 ? run_heap_search<DecreaseKeyOpenSet<OpenEntry, State>>(
+                       legal_moves_, padded_width_, state, heap_, same_f_, s, g, connectivity,
+                       use_heuristic)
+                 : run_heap_search<OpenSet<OpenEntry>>(legal_moves_, padded_width_, state, heap_,
+                                                       same_f_, s, g, connectivity, use_heuristic);
     if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
-    return result;
+  };
+  if (closed == ClosedSet::kIndexed) {
+    IndexedState state{nodes_, 2 * generation_, heap_positions_};
+    search(state);
+  } else {
+    HashedState state;
+    search(state);
   }
-  HashedState state;
-  result = run_heap_search(legal_moves_, padded_width_, state, heap_, same_f_, s, g, connectivity,
-                           use_heuristic);
-  if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
   return result;
 }
 
-PlanResult GridSearch::astar(Cell start, Cell goal, Connectivity connectivity, ClosedSet closed) {
-  return heap_search(start, goal, connectivity, true, closed);
+PlanResult GridSearch::astar(Cell start, Cell goal, Connectivity connectivity, ClosedSet closed,
+                             HeapUpdate update) {
+  return heap_search(start, goal, connectivity, true, closed, update);
 }
 
 PlanResult GridSearch::dijkstra(Cell start, Cell goal, Connectivity connectivity) {
-  return heap_search(start, goal, connectivity, false, ClosedSet::kIndexed);
+  return heap_search(start, goal, connectivity, false, ClosedSet::kIndexed,
+                     HeapUpdate::kDecreaseKey);
 }
 
 PlanResult GridSearch::astar_list(Cell start, Cell goal, Connectivity connectivity) {
   PlanResult result;
   if (!check_endpoints(start, goal, result)) return result;
   begin_query();
-  IndexedState state{nodes_, 2 * generation_};
+  IndexedState state{nodes_, 2 * generation_, heap_positions_};
   // The open set of the paper's baseline: an unordered linked list, scanned for the best node.
   std::list<std::uint32_t> open;
   const std::uint32_t start_cell = padded(start);
@@ -726,7 +849,7 @@ PlanResult GridSearch::jps_search(Cell start, Cell goal, const Jumps& jumps) {
   PlanResult result;
   if (!check_endpoints(start, goal, result)) return result;
   begin_query();
-  IndexedState state{nodes_, 2 * generation_};
+  IndexedState state{nodes_, 2 * generation_, heap_positions_};
   OpenSet<OpenEntry> open(heap_, same_f_, result.stats);
   const std::uint32_t start_cell = padded(start);
   const std::uint32_t goal_cell = padded(goal);

@@ -80,6 +80,12 @@ enum class ClosedSet {
   kHashed,   ///< Hash maps over the cells actually touched.
 };
 
+/// How the binary heap handles a cell whose g improves while it is open.
+enum class HeapUpdate {
+  kDecreaseKey,   ///< Each cell knows its heap index; the improved entry moves up in place.
+  kLazyDeletion,  ///< The cell is pushed again; the stale entry is skipped when it comes up.
+};
+
 /// The heuristic admissible and consistent for the connectivity: Manhattan (4) or octile (8).
 double heuristic(Cell from, Cell to, Connectivity connectivity);
 
@@ -88,11 +94,12 @@ class GridSearch final {
  public:
   explicit GridSearch(const Grid& grid);
 
-  /// A* with a binary-heap open set (lazy deletion) and the given closed set; f = g + h.
-  /// Ties on f go to the larger g, then to the lower cell index, so results never depend on
-  /// anything but the inputs.
+  /// A* with a binary-heap open set and the given closed set; f = g + h. Successors with f no
+  /// larger than the current cell's skip the heap (see README); in the heap, ties on f go to the
+  /// larger g, then to the lower cell index, so results never depend on anything but the inputs.
   PlanResult astar(Cell start, Cell goal, Connectivity connectivity,
-                   ClosedSet closed = ClosedSet::kIndexed);
+                   ClosedSet closed = ClosedSet::kIndexed,
+                   HeapUpdate update = HeapUpdate::kDecreaseKey);
   /// Dijkstra: the same search with h = 0.
   PlanResult dijkstra(Cell start, Cell goal, Connectivity connectivity);
   /// The paper's baseline: A* whose open set is a linked list scanned for the minimum.
@@ -144,7 +151,7 @@ class GridSearch final {
 
   bool check_endpoints(Cell start, Cell goal, PlanResult& result) const;
   PlanResult heap_search(Cell start, Cell goal, Connectivity connectivity, bool use_heuristic,
-                         ClosedSet closed);
+                         ClosedSet closed, HeapUpdate update);
   void begin_query();
   std::uint32_t padded(Cell c) const {
     return static_cast<std::uint32_t>((c.y + 1) * padded_width_ + (c.x + 1));
@@ -188,6 +195,7 @@ class GridSearch final {
   BitRows columns_reversed_;
   std::vector<JumpDistances> jump_table_;  ///< Per padded cell; JPS+.
   std::vector<NodeState> nodes_;
+  std::vector<std::uint32_t> heap_positions_;  ///< Per padded cell, for decrease-key.
   std::uint32_t generation_ = 0;
   std::vector<OpenEntry> heap_;
   std::vector<std::uint32_t> same_f_;  ///< Successors that bypass the heap (see astar()).

@@ -110,6 +110,18 @@ TEST_CASE("every variant finds the same optimal lengths on a warehouse map") {
     const Scenario& s = scenarios[k];
     const double optimal = s.optimal_length;
     const auto hashed = search.astar(s.start, s.goal, Connectivity::kEight, ClosedSet::kHashed);
+    // Both heap updates, with both closed sets: the same lengths, and the same paths wherever
+    // the closed set is the only difference (it decides nothing, it only stores).
+    for (const HeapUpdate update : {HeapUpdate::kDecreaseKey, HeapUpdate::kLazyDeletion}) {
+      const auto indexed =
+          search.astar(s.start, s.goal, Connectivity::kEight, ClosedSet::kIndexed, update);
+      const auto hashed_too =
+          search.astar(s.start, s.goal, Connectivity::kEight, ClosedSet::kHashed, update);
+      CHECK(indexed.length == Approx(optimal).epsilon(1e-5));
+      CHECK((indexed.cells == hashed_too.cells));
+      CHECK(indexed.stats.expanded == hashed_too.stats.expanded);
+      check_valid(grid, indexed, s.start, s.goal, Connectivity::kEight);
+    }
     const auto dijkstra = search.dijkstra(s.start, s.goal, Connectivity::kEight);
     const auto list = search.astar_list(s.start, s.goal, Connectivity::kEight);
     CHECK(hashed.length == Approx(optimal).epsilon(1e-5));
@@ -152,6 +164,10 @@ TEST_CASE("on random small grids JPS+ takes exactly the JPS path, and both match
       INFO("map " << map << " (" << start.x << "," << start.y << ") -> (" << goal.x << "," << goal.y
                   << ")");
       const auto astar = search.astar(start, goal, Connectivity::kEight);
+      const auto lazy = search.astar(start, goal, Connectivity::kEight, ClosedSet::kIndexed,
+                                     HeapUpdate::kLazyDeletion);
+      REQUIRE(lazy.status == astar.status);
+      if (astar.status == PlanStatus::kFound) CHECK(lazy.length == Approx(astar.length));
       const auto jps = search.jump_point_search(start, goal);
       const auto jps_plus = search.jump_point_search_plus(start, goal);
       REQUIRE(jps.status == astar.status);
