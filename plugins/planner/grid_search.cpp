@@ -439,7 +439,10 @@ void GridSearch::build_jump_table() {
     return jump_table_[static_cast<std::size_t>(cell)];
   };
   // Continues a run by one step: a jump point one step further, or a wall one step further.
-  auto extend = [](std::int32_t next) { return next > 0 ? next + 1 : next - 1; };
+  // |steps| < the padded side <= kMaxTableSide + 2 fits in 16 bits.
+  auto extend = [](std::int16_t next) {
+    return static_cast<std::int16_t>(next > 0 ? next + 1 : next - 1);
+  };
   auto for_cells = [&](int dx, int dy, auto&& visit) {
     // Visit a cell after the cell one step along (dx, dy) from it.
     for (int row = 1; row + 1 < ph; ++row) {
@@ -946,6 +949,9 @@ PlanResult GridSearch::jump_point_search(Cell start, Cell goal) {
 }
 
 PlanResult GridSearch::jump_point_search_plus(Cell start, Cell goal) {
+  if (std::max(grid_.width(), grid_.height()) > kMaxTableSide) {
+    return jump_point_search(start, goal);
+  }
   // Built on first use, so that searches that never use it neither pay for it nor hold it.
   if (jump_table_.empty()) build_jump_table();
   return jps_search(start, goal, TableJumps(*this));

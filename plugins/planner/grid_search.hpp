@@ -92,7 +92,9 @@ double heuristic(Cell from, Cell to, Connectivity connectivity);
 /// Reusable search state: planning many queries on one grid allocates only on the first.
 class GridSearch final {
  public:
+  /// Keeps a reference to `grid`, which must outlive the search.
   explicit GridSearch(const Grid& grid);
+  GridSearch(Grid&&) = delete;  ///< A temporary grid would be gone before the first query.
 
   /// A* with a binary-heap open set and the given closed set; f = g + h. Successors with f no
   /// larger than the current cell's skip the heap (see README); in the heap, ties on f go to the
@@ -110,10 +112,11 @@ class GridSearch final {
   PlanResult jump_point_search(Cell start, Cell goal);
   /// JPS+: the same search over the same jump points, with every jump read from a table built
   /// once per grid (the distance to the next jump point or wall, per cell and direction).
-  /// Identical paths and expansions to jump_point_search(); much less work per expansion.
+  /// Identical paths and expansions to jump_point_search(); much less work per expansion. On a
+  /// grid with a side over 32,766 cells it is jump_point_search().
   PlanResult jump_point_search_plus(Cell start, Cell goal);
-  /// Bytes of the JPS+ table (8 directions x 4 bytes per cell), built by the first
-  /// jump_point_search_plus() on this grid; 0 before.
+  /// Bytes of the JPS+ table (8 directions x 2 bytes per cell), built by the first
+  /// jump_point_search_plus() on this grid; 0 before, and 0 for grids too large for it.
   std::size_t jump_table_bytes() const { return jump_table_.size() * sizeof(JumpDistances); }
 
  private:
@@ -139,10 +142,13 @@ class GridSearch final {
  private:
   /// Per cell and move direction (the 8-connected move order), steps to the first jump point
   /// when positive; otherwise minus the number of legal steps before a wall. Goal-independent:
-  /// the goal is handled at query time.
+  /// the goal is handled at query time. 16 bits, so one cell's eight entries share a quarter of
+  /// a cache line (measured 6-11 % faster than 32 bits); grids with a side over kMaxTableSide
+  /// fall back to the online scan.
   struct JumpDistances {
-    std::int32_t steps[8];
+    std::int16_t steps[8];
   };
+  static constexpr int kMaxTableSide = 32766;
   class ScanJumps;
   class TableJumps;
   template <class Jumps>

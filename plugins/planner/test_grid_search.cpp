@@ -183,6 +183,23 @@ TEST_CASE("on random small grids JPS+ takes exactly the JPS path, and both match
   CHECK(compared > 1000);
 }
 
+TEST_CASE("JPS+ on a grid too long for its 16-bit table falls back to the online scan") {
+  Grid grid(40000, 3);
+  grid.set_blocked({20000, 1}, true);
+  GridSearch search(grid);
+  const auto online = search.jump_point_search({0, 1}, {39999, 1});
+  const auto plus = search.jump_point_search_plus({0, 1}, {39999, 1});
+  REQUIRE(plus.status == PlanStatus::kFound);
+  CHECK((plus.cells == online.cells));
+  CHECK(plus.length == Approx(39997.0 + 2.0 * std::sqrt(2.0)));
+  CHECK(search.jump_table_bytes() == 0);
+  // Within the limit the table is built, at 16 bytes per padded cell.
+  const Grid short_grid(100, 3);
+  GridSearch small(short_grid);
+  small.jump_point_search_plus({0, 0}, {99, 2});
+  CHECK(small.jump_table_bytes() == 102 * 5 * 16);
+}
+
 TEST_CASE("no corner cutting: a diagonal past an obstacle corner is not taken") {
   const Grid grid = parse({
       "..",
