@@ -155,126 +155,60 @@ struct HeapAfter {
   }
 };
 
-/// The open set of Algorithm 1: a binary heap with lazy deletion instead of decrease-key, in
-/// front of which sits a stack for successors whose f is no larger than that of the cell being
-/// expanded. Such a successor is the best open cell there is (with a consistent h, f never
-/// decreases from one expansion to the next), so it can skip the heap. Heading straight or
-/// diagonally toward the goal keeps f constant, and on open ground most successors do. Among
-/// equal f the stack goes first, newest first; the order depends on nothing but the inputs.
-///
-/// Lazy deletion is exact here: the heuristics are consistent (octile or Manhattan on the grid,
-/// and on JPS's jump graph, whose edges are octile distances), so a cell's first pop carries
-/// its optimal g and every later entry for it finds it closed.
+/// Binary heap with lazy deletion: an improved cell is pushed again, and its stale entry is
+/// skipped when it comes up. Exact here: the heuristics are consistent (octile or Manhattan on
+/// the grid, and on JPS's jump graph, whose edges are octile distances), so a cell's first pop
+/// carries its optimal g and every later entry for it finds it closed.
 template <class Entry>
-class OpenSet final {
+class LazyDeletionHeap final {
  public:
-  OpenSet(std::vector<Entry>& heap, std::vector<std::uint32_t>& same_f, SearchStats& stats)
-      : heap_(heap), same_f_(same_f), stats_(stats) {
-    heap_.clear();
-    same_f_.clear();
-  }
-
-  void add(double g, double h, std::uint32_t cell, bool /*was_open*/ = false) {
-    ++stats_.pushed;
-    const double f = g + h;
-    if (f <= current_f_) {
-      same_f_.push_back(cell);
-    } else {
-      heap_.push_back({f, static_cast<float>(h), cell});
-      std::push_heap(heap_.begin(), heap_.end(), HeapAfter{});
-    }
-    stats_.peak_open = std::max(stats_.peak_open, heap_.size() + same_f_.size());
-  }
-
-  /// Takes the best open cell that is not yet closed and closes it; kNone when none is left.
+  using value_type = Entry;
   template <class State>
-  std::uint32_t take(State& state) {
-    while (!same_f_.empty()) {
-      const std::uint32_t cell = same_f_.back();
-      same_f_.pop_back();
-      if (accept(state, cell)) return cell;
-    }
-    while (!heap_.empty()) {
-      std::pop_heap(heap_.begin(), heap_.end(), HeapAfter{});
-      const std::uint32_t cell = heap_.back().cell();
-      current_f_ = heap_.back().f();
-      heap_.pop_back();
-      if (accept(state, cell)) return cell;
-    }
-    return kNone;
+  LazyDeletionHeap(std::vector<Entry>& heap, State& /*state*/) : heap_(heap) {}
+  void insert(const Entry& entry, bool /*was_open*/) {
+    heap_.push_back(entry);
+    std::push_heap(heap_.begin(), heap_.end(), HeapAfter{});
   }
-
-  std::size_t memory_bytes() const { return stats_.peak_open * sizeof(Entry); }
+  Entry pop() {
+    std::pop_heap(heap_.begin(), heap_.end(), HeapAfter{});
+    const Entry top = heap_.back();
+    heap_.pop_back();
+    return top;
+  }
+  std::vector<Entry>& entries() { return heap_; }
 
  private:
-  template <class State>
-  bool accept(State& state, std::uint32_t cell) {
-    if (state.is_closed(cell)) return false;
-    state.close(cell);
-    ++stats_.expanded;
-    return true;
-  }
-
   std::vector<Entry>& heap_;
-  std::vector<std::uint32_t>& same_f_;
-  SearchStats& stats_;
-  double current_f_ = -1.0;  ///< f of the last cell taken from the heap; none yet.
 };
 
-/// The same open set with decrease-key instead of lazy deletion: each cell knows its index in
-/// the heap, so an improved cell moves up in place rather than being pushed again. Where many
-/// cells are improved after they are first reached (rooms, random obstacles) this saves the
-/// stale pops; a pop moves its hole down to a leaf choosing the better child (one comparison
-/// per level) and then sifts the last entry up from there, as libstdc++'s pop_heap does.
+/// Binary heap with decrease-key: each cell knows its index in the heap, so an improved cell
+/// moves up in place rather than being pushed again. Where many cells are improved after they
+/// are first reached (rooms, random obstacles) this saves the stale pops. A pop moves its hole
+/// down to a leaf along the better child (one comparison per level), then sifts the last entry
+/// up from there, as libstdc++'s pop_heap does.
 template <class Entry, class State>
-class DecreaseKeyOpenSet final {
+class DecreaseKeyHeap final {
  public:
-  DecreaseKeyOpenSet(std::vector<Entry>& heap, std::vector<std::uint32_t>& same_f, State& state,
-                     SearchStats& stats)
-      : heap_(heap), same_f_(same_f), state_(state), stats_(stats) {
-    heap_.clear();
-    same_f_.clear();
-  }
-
-  /// `was_open`: the cell had a g before this one (so it may be in the heap already).
-  void add(double g, double h, std::uint32_t cell, bool was_open) {
-    ++stats_.pushed;
-    const double f = g + h;
-    if (f <= current_f_) {
-      // As good as the cell being expanded: the stack. A heap entry it may still have is
-      // found closed when it comes up.
-      same_f_.push_back(cell);
+  using value_type = Entry;
+  DecreaseKeyHeap(std::vector<Entry>& heap, State& state) : heap_(heap), state_(state) {}
+  /// `was_open`: the cell had a g before this one, so it may be in the heap already.
+  void insert(const Entry& entry, bool was_open) {
+    const std::uint32_t at = was_open ? state_.heap_position(entry.cell()) : kNone;
+    if (at < heap_.size() && heap_[at].cell() == entry.cell()) {
+      sift_up(at, entry);  // f only decreases: the entry can only move up
     } else {
-      const Entry entry{f, static_cast<float>(h), cell};
-      const std::uint32_t at = was_open ? state_.heap_position(cell) : kNone;
-      if (at < heap_.size() && heap_[at].cell() == cell) {
-        sift_up(at, entry);  // f only decreases: the entry can only move up
-      } else {
-        heap_.push_back(entry);
-        sift_up(static_cast<std::uint32_t>(heap_.size() - 1), entry);
-      }
+      heap_.push_back(entry);
+      sift_up(static_cast<std::uint32_t>(heap_.size() - 1), entry);
     }
-    stats_.peak_open = std::max(stats_.peak_open, heap_.size() + same_f_.size());
   }
-
-  std::uint32_t take(State& state) {
-    while (!same_f_.empty()) {
-      const std::uint32_t cell = same_f_.back();
-      same_f_.pop_back();
-      if (accept(state, cell)) return cell;
-    }
-    while (!heap_.empty()) {
-      const Entry top = heap_.front();
-      const Entry last = heap_.back();
-      heap_.pop_back();
-      if (!heap_.empty()) sift_down_from_root(last);
-      current_f_ = top.f();
-      if (accept(state, top.cell())) return top.cell();
-    }
-    return kNone;
+  Entry pop() {
+    const Entry top = heap_.front();
+    const Entry last = heap_.back();
+    heap_.pop_back();
+    if (!heap_.empty()) sift_down_from_root(last);
+    return top;
   }
-
-  std::size_t memory_bytes() const { return stats_.peak_open * sizeof(Entry); }
+  std::vector<Entry>& entries() { return heap_; }
 
  private:
   void place(std::uint32_t at, const Entry& entry) {
@@ -300,6 +234,59 @@ class DecreaseKeyOpenSet final {
     }
     sift_up(hole, entry);
   }
+
+  std::vector<Entry>& heap_;
+  State& state_;
+};
+
+/// The open set of Algorithm 1: a binary heap (either of the above), in front of which sits a
+/// stack for successors whose f is no larger than that of the cell being expanded. Such a
+/// successor is the best open cell there is (with a consistent h, f never decreases from one
+/// expansion to the next), so it can skip the heap. Heading straight or diagonally toward the
+/// goal keeps f constant, and on open ground most successors do. Among equal f the stack goes
+/// first, newest first; the order depends on nothing but the inputs. A cell moved to the stack
+/// may leave an entry in the heap; that entry finds the cell closed when it comes up.
+template <class Heap>
+class OpenSet final {
+ public:
+  OpenSet(Heap heap, std::vector<std::uint32_t>& same_f, SearchStats& stats)
+      : heap_(heap), same_f_(same_f), stats_(stats) {
+    heap_.entries().clear();
+    same_f_.clear();
+  }
+
+  /// `was_open`: the cell had a g before this one.
+  void add(double g, double h, std::uint32_t cell, bool was_open) {
+    ++stats_.pushed;
+    const double f = g + h;
+    if (f <= current_f_) {
+      same_f_.push_back(cell);
+    } else {
+      heap_.insert({f, static_cast<float>(h), cell}, was_open);
+    }
+    stats_.peak_open = std::max(stats_.peak_open, heap_.entries().size() + same_f_.size());
+  }
+
+  /// Takes the best open cell that is not yet closed and closes it; kNone when none is left.
+  template <class State>
+  std::uint32_t take(State& state) {
+    while (!same_f_.empty()) {
+      const std::uint32_t cell = same_f_.back();
+      same_f_.pop_back();
+      if (accept(state, cell)) return cell;
+    }
+    while (!heap_.entries().empty()) {
+      const auto top = heap_.pop();
+      current_f_ = top.f();
+      if (accept(state, top.cell())) return top.cell();
+    }
+    return kNone;
+  }
+
+  std::size_t memory_bytes() const { return stats_.peak_open * sizeof(typename Heap::value_type); }
+
+ private:
+  template <class State>
   bool accept(State& state, std::uint32_t cell) {
     if (state.is_closed(cell)) return false;
     state.close(cell);
@@ -307,11 +294,10 @@ class DecreaseKeyOpenSet final {
     return true;
   }
 
-  std::vector<Entry>& heap_;
+  Heap heap_;
   std::vector<std::uint32_t>& same_f_;
-  State& state_;
   SearchStats& stats_;
-  double current_f_ = -1.0;
+  double current_f_ = -1.0;  ///< f of the last cell taken from the heap; none yet.
 };
 
 }  // namespace
@@ -559,7 +545,7 @@ bool GridSearch::check_endpoints(Cell start, Cell goal, PlanResult& result) cons
 namespace {
 /// Algorithm 1 of the paper with a binary heap: the open set ordered by f = g + h, lazy
 /// deletion instead of decrease-key, and the closed set given by State.
-template <class Open, class State, class Heap>
+template <class HeapKind, class State, class Heap>
 PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int padded_width,
                            State& state, Heap& heap, std::vector<std::uint32_t>& same_f,
                            std::uint32_t start, std::uint32_t goal, Connectivity connectivity,
@@ -574,14 +560,7 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
     return eight ? octile(x - goal_x, y - goal_y)
                  : static_cast<double>(std::abs(x - goal_x) + std::abs(y - goal_y));
   };
-  Open open = [&] {
-    if constexpr (std::is_constructible_v<Open, Heap&, std::vector<std::uint32_t>&, State&,
-                                          SearchStats&>) {
-      return Open(heap, same_f, state, result.stats);
-    } else {
-      return Open(heap, same_f, result.stats);
-    }
-  }();
+  OpenSet<HeapKind> open(HeapKind(heap, state), same_f, result.stats);
   const Moves moves = moves_for(connectivity, padded_width);
   const unsigned move_mask = eight ? 0xFFU : 0x0FU;
   state.set(start, 0.0, start);
@@ -627,11 +606,12 @@ PlanResult GridSearch::heap_search(Cell start, Cell goal, Connectivity connectiv
   auto search = [&](auto& state) {
     using State = std::remove_reference_t<decltype(state)>;
     result = update == HeapUpdate::kDecreaseKey
-                 ? run_heap_search<DecreaseKeyOpenSet<OpenEntry, State>>(
-                       legal_moves_, padded_width_, state, heap_, same_f_, s, g, connectivity,
-                       use_heuristic)
-                 : run_heap_search<OpenSet<OpenEntry>>(legal_moves_, padded_width_, state, heap_,
-                                                       same_f_, s, g, connectivity, use_heuristic);
+                 ? run_heap_search<DecreaseKeyHeap<OpenEntry, State>>(legal_moves_, padded_width_,
+                                                                      state, heap_, same_f_, s, g,
+                                                                      connectivity, use_heuristic)
+                 : run_heap_search<LazyDeletionHeap<OpenEntry>>(legal_moves_, padded_width_, state,
+                                                                heap_, same_f_, s, g, connectivity,
+                                                                use_heuristic);
     if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
   };
   if (closed == ClosedSet::kIndexed) {
@@ -853,7 +833,8 @@ PlanResult GridSearch::jps_search(Cell start, Cell goal, const Jumps& jumps) {
   if (!check_endpoints(start, goal, result)) return result;
   begin_query();
   IndexedState state{nodes_, 2 * generation_, heap_positions_};
-  OpenSet<OpenEntry> open(heap_, same_f_, result.stats);
+  OpenSet<LazyDeletionHeap<OpenEntry>> open(LazyDeletionHeap<OpenEntry>(heap_, state), same_f_,
+                                            result.stats);
   const std::uint32_t start_cell = padded(start);
   const std::uint32_t goal_cell = padded(goal);
   const int pw = padded_width_;
@@ -861,7 +842,7 @@ PlanResult GridSearch::jps_search(Cell start, Cell goal, const Jumps& jumps) {
     return blocked_[static_cast<std::uint32_t>(static_cast<int>(p) + offset)] == 0;
   };
   state.set(start_cell, 0.0, start_cell);
-  open.add(0.0, heuristic(start, goal, Connectivity::kEight), start_cell);
+  open.add(0.0, heuristic(start, goal, Connectivity::kEight), start_cell, false);
   struct Direction {
     int dx;
     int dy;
@@ -917,9 +898,10 @@ PlanResult GridSearch::jps_search(Cell start, Cell goal, const Jumps& jumps) {
       const Cell j = unpadded(jump);
       // The jump is a straight or a pure diagonal line, so its octile distance is its length.
       const double g = cell_g + octile(j.x - c.x, j.y - c.y);
-      if (!state.known(jump) || g < state.g_of(jump)) {
+      const bool was_open = state.known(jump);
+      if (!was_open || g < state.g_of(jump)) {
         state.set(jump, g, cell);
-        open.add(g, octile(j.x - goal.x, j.y - goal.y), jump);
+        open.add(g, octile(j.x - goal.x, j.y - goal.y), jump, was_open);
       }
     }
   }
