@@ -1,4 +1,9 @@
 // Malformed graphs: each must give its own clear message at the right file:line:column.
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -199,9 +204,8 @@ connections:
   - a.seen -> b.input
 )";
   auto graph = [&](const char* deadline, const char* back_edge) {
-    std::string yaml = two_probes;
-    yaml.replace(yaml.find("%s"), 2, deadline);
-    return yaml + back_edge;
+    const auto hole = two_probes.find("%s");
+    return two_probes.substr(0, hole) + deadline + two_probes.substr(hole + 2) + back_edge;
   };
   CHECK(omniflow::testing::check_graph(graph("0", "  - {from: b.seen, to: a.input, delay: true}\n"))
             .empty());
@@ -240,4 +244,133 @@ TEST_CASE("command-line overrides are checked like the file") {
              Catch::Contains("threads must be within [1, 64], got 0"));
   CHECK_THAT(omniflow::testing::check_graph(kBase, {"lpf"}),
              Catch::Contains("must read node.param=value"));
+}
+
+namespace {
+
+/// Same-instant edges of a random graph of synchronous probes, and the graph file for it.
+struct RandomGraph {
+  int nodes = 0;
+  std::vector<std::pair<int, int>> edges;  ///< from -> to, without delay.
+  std::string yaml;
+};
+
+RandomGraph random_probe_graph(std::mt19937& random) {
+  RandomGraph graph;
+  graph.nodes = std::uniform_int_distribution<int>(1, 9)(random);
+  graph.yaml = "nodes:\n  - {name: src, plugin: signal_generator, rate_hz: 100}\n";
+  // Names out of index order, so that an order by name and one by index disagree.
+  auto name = [](int i) { return fmt::format("n{}", (i * 7) % 10); };
+  for (int i = 0; i < graph.nodes; ++i) {
+    graph.yaml += fmt::format(
+        "  - {{name: {}, plugin: scalar_probe, rate_hz: 100, deadline_s: 0}}\n", name(i));
+  }
+  graph.yaml += "connections:\n";
+  std::uniform_int_distribution<int> pick(0, graph.nodes - 1);
+  std::bernoulli_distribution from_source(0.5);
+  std::bernoulli_distribution delayed(0.2);
+  for (int to = 0; to < graph.nodes; ++to) {
+    for (const char* port : {"input", "aux"}) {
+      const int from = from_source(random) ? -1 : pick(random);
+      if (from < 0) {
+        if (std::string(port) == "input")
+          graph.yaml += fmt::format("  - src.value -> {}.input\n", name(to));
+        continue;
+      }
+      if (delayed(random)) {
+        graph.yaml += fmt::format("  - {{from: {}.seen, to: {}.{}, delay: true}}\n", name(from),
+                                  name(to), port);
+        continue;
+      }
+      graph.yaml += fmt::format("  - {}.seen -> {}.{}\n", name(from), name(to), port);
+      graph.edges.emplace_back(from, to);
+    }
+  }
+  return graph;
+}
+
+}  // namespace
+
+TEST_CASE("the reported cycle is a real one, on random graphs, against Floyd-Warshall") {
+  std::mt19937 random(20261215);
+  int with_cycle = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const RandomGraph graph = random_probe_graph(random);
+    // Independent finder: transitive closure; a cycle exists iff some node reaches itself.
+    std::vector<std::vector<bool>> reaches(graph.nodes, std::vector<bool>(graph.nodes, false));
+    for (auto [from, to] : graph.edges)
+      reaches[from][to] = true;
+    for (int k = 0; k < graph.nodes; ++k)
+      for (int i = 0; i < graph.nodes; ++i)
+        for (int j = 0; j < graph.nodes; ++j)
+          if (reaches[i][k] && reaches[k][j]) reaches[i][j] = true;
+    bool has_cycle = false;
+    for (int i = 0; i < graph.nodes; ++i)
+      has_cycle = has_cycle || reaches[i][i];
+
+    const std::string output = omniflow::testing::check_graph(graph.yaml);
+    INFO("graph:\n" << graph.yaml << "check said:\n" << output);
+    const std::string marker = "cycle without a delay: ";
+    const auto at = output.find(marker);
+    REQUIRE((at != std::string::npos) == has_cycle);
+    if (!has_cycle) {
+      CHECK(output.empty());
+      continue;
+    }
+    ++with_cycle;
+    const std::string again = omniflow::testing::check_graph(graph.yaml);
+    CHECK(again.substr(again.find(marker)) == output.substr(at));  // the same every time
+    // Parse "nA -> nB -> ... -> nA" and check every step is a same-instant edge.
+    std::vector<int> cycle;
+    std::size_t cursor = at + marker.size();
+    while (cursor < output.size() && output[cursor] == 'n') {
+      const int digit = output[cursor + 1] - '0';
+      int index = -1;
+      for (int i = 0; i < graph.nodes; ++i)
+        if ((i * 7) % 10 == digit) index = i;
+      REQUIRE(index >= 0);
+      cycle.push_back(index);
+      cursor += 2;
+      if (output.compare(cursor, 4, " -> ") != 0) break;
+      cursor += 4;
+    }
+    REQUIRE(cycle.size() >= 2);
+    CHECK(cycle.front() == cycle.back());
+    for (std::size_t k = 0; k + 1 < cycle.size(); ++k) {
+      const std::pair<int, int> step{cycle[k], cycle[k + 1]};
+      CHECK(std::find(graph.edges.begin(), graph.edges.end(), step) != graph.edges.end());
+      for (std::size_t other = k + 1; other + 1 < cycle.size(); ++other)
+        CHECK(cycle[k] != cycle[other]);  // a simple cycle
+    }
+  }
+  CHECK(with_cycle > 50);  // the generator does produce cycles, and not only
+  CHECK(with_cycle < 350);
+}
+
+TEST_CASE("the warehouse graph without its delay names the control loop") {
+  std::ifstream file(std::string(OMNIFLOW_SOURCE_DIR) + "/graphs/warehouse_sim.yaml");
+  std::stringstream text;
+  text << file.rdbuf();
+  std::string yaml = text.str();
+  // The issue's mistake: the actuation delay between controller and robot left out.
+  const std::string edge = "{from: controller.command, to: robot.command, delay: true}";
+  const auto delay = yaml.find(edge);
+  REQUIRE(delay != std::string::npos);
+  yaml.replace(delay, edge.size(), "controller.command -> robot.command");
+  const std::string config_dir = std::string(OMNIFLOW_SOURCE_DIR) + "/config/";
+  std::string absolute;
+  for (std::size_t from = 0, at = 0; from < yaml.size(); from = at + 10) {
+    at = yaml.find("../config/", from);
+    absolute += yaml.substr(from, at == std::string::npos ? std::string::npos : at - from);
+    if (at == std::string::npos) break;
+    absolute += config_dir;
+  }
+  yaml = absolute;
+  const auto graph = omniflow::testing::write_graph(yaml, "warehouse_no_delay");
+  std::string output;
+  const int code = omniflow::testing::run_cli("check " + graph.string(), output);
+  INFO(output);
+  CHECK(code == 3);
+  CHECK_THAT(output, Catch::Contains("cycle without a delay: controller -> robot -> filter -> "
+                                     "controller"));
 }

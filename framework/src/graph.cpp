@@ -964,40 +964,52 @@ class Resolver final {
     return order;
   }
 
-  /// Walks forward among the nodes left with inputs until one repeats: that is a cycle. Starts
-  /// from the first such node by name, so the message is the same every time.
+  /// Names one cycle among the nodes that the topological sort could not place. Those include
+  /// nodes downstream of a cycle, which are not on it, so a forward walk can run off the cycle
+  /// into a sink. Every node left over still has a predecessor left over (that is why it was left),
+  /// so a backward walk never leaves the set and must repeat a node: the repeat closes a cycle.
+  /// The walk starts at the first left-over node by name and takes the first predecessor by name;
+  /// the cycle is then turned to start at its first name, so the message is the same every time.
   void report_cycle(const std::vector<std::vector<int>>& successors,
                     const std::vector<int>& indegree) {
     const int n = static_cast<int>(graph_.nodes.size());
-    int start = -1;
+    auto name_of = [&](int index) -> const std::string& { return at(graph_.nodes, index).name; };
+    std::vector<std::vector<int>> predecessors(graph_.nodes.size());
+    for (int from = 0; from < n; ++from) {
+      for (int to : at(successors, from)) {
+        if (at(indegree, from) > 0 && at(indegree, to) > 0) at(predecessors, to).push_back(from);
+      }
+    }
+    int current = -1;
     for (int i = 0; i < n; ++i) {
-      if (at(indegree, i) > 0 &&
-          (start < 0 || at(graph_.nodes, i).name < at(graph_.nodes, start).name)) {
-        start = i;
-      }
+      if (at(indegree, i) > 0 && (current < 0 || name_of(i) < name_of(current))) current = i;
     }
-    std::vector<int> walk{start};
+    std::vector<int> backward;
     std::vector<int> position(graph_.nodes.size(), -1);
-    at(position, start) = 0;
-    while (true) {
-      int next = -1;
-      for (int successor : at(successors, walk.back())) {
-        if (at(indegree, successor) > 0) next = successor;
+    while (at(position, current) < 0) {
+      at(position, current) = static_cast<int>(backward.size());
+      backward.push_back(current);
+      int previous = -1;
+      for (int candidate : at(predecessors, current)) {
+        if (previous < 0 || name_of(candidate) < name_of(previous)) previous = candidate;
       }
-      if (at(position, next) >= 0) {
-        walk.erase(walk.begin(), walk.begin() + at(position, next));
-        walk.push_back(next);
-        break;
-      }
-      at(position, next) = static_cast<int>(walk.size());
-      walk.push_back(next);
+      current = previous;  // never -1: see above
     }
+    // backward[position(current)..] walked the cycle against its edges; reverse it to follow them.
+    std::vector<int> cycle(backward.rbegin(), backward.rend() - at(position, current));
+    const auto first = std::min_element(cycle.begin(), cycle.end(),
+                                        [&](int a, int b) { return name_of(a) < name_of(b); });
+    std::rotate(cycle.begin(), first, cycle.end());
+    cycle.push_back(cycle.front());
     std::vector<std::string> names;
-    for (int index : walk)
-      names.push_back(at(graph_.nodes, index).name);
+    for (int index : cycle)
+      names.push_back(name_of(index));
     SourceLocation where = scheduler().location;
     for (const auto& e : edges_) {
-      if (e.from_node == walk[0] && e.to_node == walk[1]) where = e.location;
+      if (!e.delay && e.from_node == cycle[0] && e.to_node == cycle[1]) {
+        where = e.location;
+        break;
+      }
     }
     diagnostics_.error(where, fmt::format("cycle without a delay: {} (every node in it is "
                                           "synchronous; mark one connection 'delay: true' or give "
