@@ -76,6 +76,8 @@ class Capture final : public MessageObserver {
     keep(channel, message, outcome_.wheel_speeds);
     keep(channel, message, outcome_.filter_states);
     keep(channel, message, outcome_.tracking);
+    keep(channel, message, outcome_.images);
+    keep(channel, message, outcome_.poses3);
     if (graph_.channels[static_cast<std::size_t>(channel)].type->name == Scalar::kTypeName) {
       const auto& scalar = *static_cast<const Scalar*>(message);
       outcome_.scalars[graph_.channel_name(channel)].push_back(

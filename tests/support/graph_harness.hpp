@@ -40,6 +40,8 @@ struct RunOutcome {
   std::map<std::string, std::vector<WheelSpeeds>> wheel_speeds;
   std::map<std::string, std::vector<FilterState>> filter_states;
   std::map<std::string, std::vector<TrackingStatus>> tracking;
+  std::map<std::string, std::vector<Image>> images;  ///< Every frame kept: keep runs short.
+  std::map<std::string, std::vector<Pose3>> poses3;
   std::map<std::string, std::uint64_t> digests;  ///< By "node.port".
   std::uint64_t combined_digest = 0;
   std::unique_ptr<Scheduler> scheduler;  ///< Kept for statistics; already stopped.

@@ -55,10 +55,32 @@ struct Scalar {
   }
 };
 
-enum class PixelFormat : std::uint8_t { kMono8 = 0, kRgb8 = 1, kMono16 = 2 };
+/// kDepth32F: one little-endian IEEE float per pixel, the depth in metres along the optical axis
+/// (camera z, not the ray length), as sensor_msgs/Image's 32FC1.
+enum class PixelFormat : std::uint8_t { kMono8 = 0, kRgb8 = 1, kMono16 = 2, kDepth32F = 3 };
+
+/// Pinhole intrinsics of an undistorted image, in pixels: u = fx x/z + cx, v = fy y/z + cy in
+/// the camera frame. All zero when unknown (a test pattern).
+struct PinholeIntrinsics {
+  static constexpr std::string_view kIdlName = "PinholeIntrinsics";
+  double fx_px = 0.0;
+  double fy_px = 0.0;
+  double cx_px = 0.0;
+  double cy_px = 0.0;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("fx_px", fx_px);
+    v("fy_px", fy_px);
+    v("cx_px", cx_px);
+    v("cy_px", cy_px);
+  }
+};
 
 /// A camera frame. Row-major, row r starts at data[r * stride_bytes]. Large: moved between nodes
-/// without copying (the consumer reads the producer's buffer).
+/// without copying (the consumer reads the producer's buffer). Camera nodes undistort before
+/// they publish, so every image is pinhole with the intrinsics it carries: downstream nodes need
+/// no second copy of the calibration.
 struct Image {
   static constexpr std::string_view kTypeName = "omniflow.Image";
   Header header;  ///< frame = kCamera; stamp_ns = exposure mid-point.
@@ -67,6 +89,7 @@ struct Image {
   std::uint32_t height_px = 0;
   std::uint32_t stride_bytes = 0;
   PixelFormat format = PixelFormat::kMono8;
+  PinholeIntrinsics intrinsics;
   std::vector<std::uint8_t> data;
 
   template <class Visitor>
@@ -77,6 +100,7 @@ struct Image {
     v("height_px", height_px);
     v("stride_bytes", stride_bytes);
     v("format", format);
+    v("intrinsics", intrinsics);
     v("data", data);
   }
 };

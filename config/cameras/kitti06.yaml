@@ -1,0 +1,22 @@
+# KITTI odometry sequence 06, left grey camera (image_0), for ../shared/data/kitti06_51_stereo
+# (P0 of its calib.txt; Geiger et al. 2012). The images are already rectified: no distortion.
+image_width: 1226
+image_height: 370
+camera_name: kitti06
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [707.0912, 0, 601.8873, 0, 707.0912, 183.1104, 0, 0, 1]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0.0, 0.0, 0.0, 0.0, 0.0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [707.0912, 0.0, 601.8873, 0.0, 0.0, 707.0912, 183.1104, 0.0, 0.0, 0.0, 1.0, 0.0]
