@@ -67,8 +67,8 @@ cv::Point2d centroid(const cv::Mat& image) {
 }  // namespace
 
 TEST_CASE("every shipped calibration loads, with the values of its sequence's README") {
-  for (const char* name : {"tum_fr1.yaml", "euroc_cam0.yaml", "kitti06.yaml", "sim.yaml",
-                           "prototype.yaml"}) {
+  for (const char* name :
+       {"tum_fr1.yaml", "euroc_cam0.yaml", "kitti06.yaml", "sim.yaml", "prototype.yaml"}) {
     INFO(name);
     CHECK_NOTHROW(omniflow::drivers::load_camera_calibration(config(name)));
   }
@@ -93,8 +93,9 @@ TEST_CASE("a broken calibration names the file, the line and the cause") {
              Catch::Contains(":3:") && Catch::Contains("says 3x3 but has 8 numbers"));
   CHECK_THAT(load_error(with(kGood, "plumb_bob", "kannala")),
              Catch::Contains(":4:") && Catch::Contains("unknown distortion_model 'kannala'"));
-  CHECK_THAT(load_error(with(kGood, "distortion_model: plumb_bob", "distortion_model: equidistant")),
-             Catch::Contains("equidistant takes 4 coefficients"));
+  CHECK_THAT(
+      load_error(with(kGood, "distortion_model: plumb_bob", "distortion_model: equidistant")),
+      Catch::Contains("equidistant takes 4 coefficients"));
   CHECK_THAT(load_error(with(kGood, "[500, 0, 320, 0, 500, 240, 0, 0, 1]",
                              "[-5, 0, 320, 0, 500, 240, 0, 0, 1]")),
              Catch::Contains("not an intrinsic matrix"));
@@ -137,9 +138,11 @@ TEST_CASE("undistortion moves each pixel where OpenCV's undistortPoints says") {
         cv::Mat image(calibration.height_px, calibration.width_px, CV_8UC1, cv::Scalar(0));
         for (int v = 0; v < image.rows; ++v) {
           for (int u = 0; u < image.cols; ++u) {
-            const double r2 = (u - distorted.x) * (u - distorted.x) +
-                              (v - distorted.y) * (v - distorted.y);
-            if (r2 < 100.0) image.at<std::uint8_t>(v, u) = cv::saturate_cast<std::uint8_t>(250.0 * std::exp(-r2 / 8.0));
+            const double r2 =
+                (u - distorted.x) * (u - distorted.x) + (v - distorted.y) * (v - distorted.y);
+            if (r2 < 100.0)
+              image.at<std::uint8_t>(v, u) =
+                  cv::saturate_cast<std::uint8_t>(250.0 * std::exp(-r2 / 8.0));
           }
         }
         cv::Mat undistorted;
@@ -156,7 +159,8 @@ TEST_CASE("undistortion moves each pixel where OpenCV's undistortPoints says") {
 }
 
 TEST_CASE("a calibration without distortion and with K kept undistorts as a copy") {
-  const CameraCalibration kitti = omniflow::drivers::load_camera_calibration(config("kitti06.yaml"));
+  const CameraCalibration kitti =
+      omniflow::drivers::load_camera_calibration(config("kitti06.yaml"));
   const omniflow::drivers::Undistorter undistorter(kitti);
   CHECK(undistorter.is_identity());
   cv::Mat image(kitti.height_px, kitti.width_px, CV_8UC1);
@@ -205,7 +209,8 @@ TEST_CASE("a capture thread faster than the graph: every frame is taken or count
       last_index = frame->index;
     }
   };
-  while (!capture.failed()) take();
+  while (!capture.failed())
+    take();
   take();  // the last frame, published before the failure
   CHECK(ordered);
   CHECK(consistent);
@@ -215,8 +220,10 @@ TEST_CASE("a capture thread faster than the graph: every frame is taken or count
 }
 
 TEST_CASE("a capture thread whose device goes away reports it") {
-  omniflow::drivers::CaptureThread capture({}, [](omniflow::drivers::CapturedFrame&) { return false; });
-  for (int i = 0; i < 1000 && !capture.failed(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  omniflow::drivers::CaptureThread capture({},
+                                           [](omniflow::drivers::CapturedFrame&) { return false; });
+  for (int i = 0; i < 1000 && !capture.failed(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   CHECK(capture.failed());
 }
 
@@ -227,7 +234,8 @@ TEST_CASE("V4L2 errors say which: no device, not a device, not a V4L2 device") {
   const fs::path file = fs::temp_directory_path() / "omniflow-not-a-camera";
   std::ofstream(file) << "x";
   CHECK_THAT(probe_v4l2_device(file.string(), "GREY"), Catch::Contains("is not a device"));
-  CHECK_THAT(probe_v4l2_device("/dev/null", "GREY"), Catch::Contains("/dev/null: not a V4L2 device"));
+  CHECK_THAT(probe_v4l2_device("/dev/null", "GREY"),
+             Catch::Contains("/dev/null: not a V4L2 device"));
   CHECK_THROWS_WITH(omniflow::drivers::open_v4l2_camera({.device = "/dev/video97"}),
                     Catch::Contains("no such device"));
 }

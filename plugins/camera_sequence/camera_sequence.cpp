@@ -91,7 +91,8 @@ class CameraSequence final : public omniflow::Node {
     }
     if (follow_timestamps_) {
       for (std::size_t k = 1; k < sequence_.frames.size(); ++k) {
-        const std::int64_t gap = sequence_.frames[k].timestamp_ns - sequence_.frames[k - 1].timestamp_ns;
+        const std::int64_t gap =
+            sequence_.frames[k].timestamp_ns - sequence_.frames[k - 1].timestamp_ns;
         if (gap < context.period_ns()) {
           return omniflow::Status::error(fmt::format(
               "{}: frames {} and {} are {:.4f} s apart, less than the node's period ({:.4f} s): "
@@ -166,8 +167,8 @@ class CameraSequence final : public omniflow::Node {
 
   omniflow::Status stop() override {
     stop_reader();
-    fmt::print("camera_sequence: {} frames of {} ({}){}\n", emitted_,
-               sequence_.root.string(), sequence::to_string(sequence_.format),
+    fmt::print("camera_sequence: {} frames of {} ({}){}\n", emitted_, sequence_.root.string(),
+               sequence::to_string(sequence_.format),
                stalls_ == 0 ? std::string()
                             : fmt::format("; {} of them were not read ahead in time and the "
                                           "graph waited (simulated time outruns the disk)",
@@ -191,24 +192,25 @@ class CameraSequence final : public omniflow::Node {
     slot.error.clear();
     std::error_code error;
     if (!std::filesystem::is_regular_file(entry.image, error)) {
-      return slot.error = fmt::format("{}: frame {}: cannot read {} ({})", entry.index_location,
-                                      frame, entry.image.string(),
-                                      std::filesystem::exists(entry.image, error)
-                                          ? "not a regular file"
-                                          : "no such file");
+      return slot.error =
+                 fmt::format("{}: frame {}: cannot read {} ({})", entry.index_location, frame,
+                             entry.image.string(),
+                             std::filesystem::exists(entry.image, error) ? "not a regular file"
+                                                                         : "no such file");
     }
     const cv::Mat raw = cv::imread(entry.image.string(), cv::IMREAD_GRAYSCALE);
     if (raw.empty()) {
-      return slot.error = fmt::format("{}: frame {}: cannot read {} (not an image OpenCV can "
-                                      "decode, or permission denied)",
-                                      entry.index_location, frame, entry.image.string());
+      return slot.error = fmt::format(
+                 "{}: frame {}: cannot read {} (not an image OpenCV can "
+                 "decode, or permission denied)",
+                 entry.index_location, frame, entry.image.string());
     }
     if (raw.cols != calibration_.width_px || raw.rows != calibration_.height_px) {
-      return slot.error = fmt::format(
-                 "{}: is {}x{}, but the calibration ({}) is for {}x{} images",
-                 entry.image.string(), raw.cols, raw.rows,
-                 calibration_.camera_name.empty() ? "camera" : calibration_.camera_name,
-                 calibration_.width_px, calibration_.height_px);
+      return slot.error =
+                 fmt::format("{}: is {}x{}, but the calibration ({}) is for {}x{} images",
+                             entry.image.string(), raw.cols, raw.rows,
+                             calibration_.camera_name.empty() ? "camera" : calibration_.camera_name,
+                             calibration_.width_px, calibration_.height_px);
     }
     slot.pixels.resize(static_cast<std::size_t>(raw.cols) * raw.rows);
     cv::Mat target(raw.rows, raw.cols, CV_8UC1, slot.pixels.data());

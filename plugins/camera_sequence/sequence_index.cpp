@@ -28,7 +28,8 @@ std::vector<IndexLine> read_lines(const fs::path& file) {
   std::error_code error;
   if (fs::is_directory(file, error)) fail(file, 0, "is a directory, not an index file");
   std::ifstream in(file);
-  if (!in) fail(file, 0, fs::exists(file, error) ? "cannot read it (permission denied?)" : "no such file");
+  if (!in)
+    fail(file, 0, fs::exists(file, error) ? "cannot read it (permission denied?)" : "no such file");
   std::vector<IndexLine> lines;
   std::string text;
   for (int number = 1; std::getline(in, text); ++number) {
@@ -44,7 +45,8 @@ std::vector<std::string> split(const std::string& text, char separator) {
   std::vector<std::string> fields;
   if (separator == ' ') {
     std::istringstream in(text);
-    for (std::string field; in >> field;) fields.push_back(field);
+    for (std::string field; in >> field;)
+      fields.push_back(field);
     return fields;
   }
   std::string field;
@@ -84,7 +86,8 @@ CameraPose normalised(CameraPose pose, const fs::path& file, int line) {
   if (std::abs(norm - 1.0) > 1e-3) {
     fail(file, line, fmt::format("the quaternion has norm {:.6f}, not 1", norm));
   }
-  for (double& c : q) c /= norm;
+  for (double& c : q)
+    c /= norm;
   return pose;
 }
 
@@ -96,7 +99,8 @@ CameraPose interpolate(const CameraPose& a, const CameraPose& b, double s) {
   auto qb = b.orientation_wxyz;
   double dot = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3];
   if (dot < 0.0) {
-    for (double& c : qb) c = -c;
+    for (double& c : qb)
+      c = -c;
     dot = -dot;
   }
   double wa = 1.0 - s, wb = s;
@@ -110,7 +114,8 @@ CameraPose interpolate(const CameraPose& a, const CameraPose& b, double s) {
     out.orientation_wxyz[i] = wa * qa[i] + wb * qb[i];
     norm += out.orientation_wxyz[i] * out.orientation_wxyz[i];
   }
-  for (double& c : out.orientation_wxyz) c /= std::sqrt(norm);
+  for (double& c : out.orientation_wxyz)
+    c /= std::sqrt(norm);
   return out;
 }
 
@@ -120,7 +125,8 @@ Sequence open_tum(const fs::path& root, double tolerance_s) {
   for (const auto& [number, text] : read_lines(index)) {
     const auto fields = split(text, ' ');
     if (fields.size() != 2) {
-      fail(index, number, fmt::format("expected 'timestamp filename', got {} fields", fields.size()));
+      fail(index, number,
+           fmt::format("expected 'timestamp filename', got {} fields", fields.size()));
     }
     sequence.frames.push_back({parse_time(index, number, fields[0]), root / fields[1],
                                fmt::format("{}:{}", index.string(), number), std::nullopt});
@@ -134,8 +140,8 @@ Sequence open_tum(const fs::path& root, double tolerance_s) {
   for (const auto& [number, text] : read_lines(truth)) {
     const auto fields = split(text, ' ');
     if (fields.size() != 8) {
-      fail(truth, number, fmt::format("expected 'timestamp tx ty tz qx qy qz qw', got {} fields",
-                                      fields.size()));
+      fail(truth, number,
+           fmt::format("expected 'timestamp tx ty tz qx qy qz qw', got {} fields", fields.size()));
     }
     CameraPose pose;
     for (int i = 0; i < 3; ++i)
@@ -152,15 +158,17 @@ Sequence open_tum(const fs::path& root, double tolerance_s) {
   }
   const auto tolerance_ns = static_cast<std::int64_t>(std::llround(tolerance_s * 1e9));
   for (SequenceFrame& frame : sequence.frames) {
-    const auto after = std::lower_bound(
-        samples.begin(), samples.end(), frame.timestamp_ns,
-        [](const auto& sample, std::int64_t t) { return sample.first < t; });
+    const auto after =
+        std::lower_bound(samples.begin(), samples.end(), frame.timestamp_ns,
+                         [](const auto& sample, std::int64_t t) { return sample.first < t; });
     if (after == samples.end() || after == samples.begin()) {
-      if (after != samples.end() && after->first == frame.timestamp_ns) frame.ground_truth = after->second;
+      if (after != samples.end() && after->first == frame.timestamp_ns)
+        frame.ground_truth = after->second;
       continue;
     }
     const auto before = after - 1;
-    if (frame.timestamp_ns - before->first > tolerance_ns || after->first - frame.timestamp_ns > tolerance_ns)
+    if (frame.timestamp_ns - before->first > tolerance_ns ||
+        after->first - frame.timestamp_ns > tolerance_ns)
       continue;
     const double s = static_cast<double>(frame.timestamp_ns - before->first) /
                      static_cast<double>(after->first - before->first);
@@ -175,12 +183,15 @@ Sequence open_euroc(const fs::path& root) {
   for (const auto& [number, text] : read_lines(index)) {
     const auto fields = split(text, ',');
     if (fields.size() != 2) {
-      fail(index, number, fmt::format("expected 'timestamp [ns],filename', got {} fields", fields.size()));
+      fail(index, number,
+           fmt::format("expected 'timestamp [ns],filename', got {} fields", fields.size()));
     }
     std::int64_t ns = 0;
-    const auto [end, error] = std::from_chars(fields[0].data(), fields[0].data() + fields[0].size(), ns);
+    const auto [end, error] =
+        std::from_chars(fields[0].data(), fields[0].data() + fields[0].size(), ns);
     if (error != std::errc() || end != fields[0].data() + fields[0].size() || ns < 0) {
-      fail(index, number, fmt::format("timestamp '{}' is not a whole number of nanoseconds", fields[0]));
+      fail(index, number,
+           fmt::format("timestamp '{}' is not a whole number of nanoseconds", fields[0]));
     }
     sequence.frames.push_back({ns, root / "mav0" / "cam0" / "data" / fields[1],
                                fmt::format("{}:{}", index.string(), number), std::nullopt});
@@ -196,11 +207,14 @@ Sequence open_kitti(const fs::path& root) {
   fs::path images = root / "image_0";
   if (!fs::is_directory(images, error)) images = root / "image_l";
   if (!fs::is_directory(images, error)) {
-    fail(root, 0, "a KITTI sequence has its left images in image_0/ (or image_l/); neither is there");
+    fail(root, 0,
+         "a KITTI sequence has its left images in image_0/ (or image_l/); neither is there");
   }
   for (const auto& [number, text] : read_lines(index)) {
     const auto fields = split(text, ' ');
-    if (fields.size() != 1) fail(index, number, fmt::format("expected one time in seconds, got {} fields", fields.size()));
+    if (fields.size() != 1)
+      fail(index, number,
+           fmt::format("expected one time in seconds, got {} fields", fields.size()));
     const std::size_t k = sequence.frames.size();
     sequence.frames.push_back({parse_time(index, number, fields[0]),
                                images / fmt::format("{:06d}.png", k),
@@ -212,19 +226,23 @@ Sequence open_kitti(const fs::path& root) {
   sequence.ground_truth_source = truth.string();
   const auto lines = read_lines(truth);
   if (lines.size() != sequence.frames.size()) {
-    fail(truth, 0, fmt::format("has {} poses for {} frames in {}", lines.size(),
-                               sequence.frames.size(), index.string()));
+    fail(truth, 0,
+         fmt::format("has {} poses for {} frames in {}", lines.size(), sequence.frames.size(),
+                     index.string()));
   }
   for (std::size_t k = 0; k < lines.size(); ++k) {
     const auto fields = split(lines[k].text, ' ');
     if (fields.size() != 12) {
-      fail(truth, lines[k].number, fmt::format("expected the 12 numbers of a 3x4 pose, got {}", fields.size()));
+      fail(truth, lines[k].number,
+           fmt::format("expected the 12 numbers of a 3x4 pose, got {}", fields.size()));
     }
     double m[12];
-    for (int i = 0; i < 12; ++i) m[i] = parse_double(truth, lines[k].number, fields[static_cast<std::size_t>(i)], "pose entry");
+    for (int i = 0; i < 12; ++i)
+      m[i] =
+          parse_double(truth, lines[k].number, fields[static_cast<std::size_t>(i)], "pose entry");
     // Rotation matrix (rows 0-2, columns 0-2) to a quaternion (Shepperd's method).
-    const double r00 = m[0], r01 = m[1], r02 = m[2], r10 = m[4], r11 = m[5], r12 = m[6],
-                 r20 = m[8], r21 = m[9], r22 = m[10];
+    const double r00 = m[0], r01 = m[1], r02 = m[2], r10 = m[4], r11 = m[5], r12 = m[6], r20 = m[8],
+                 r21 = m[9], r22 = m[10];
     CameraPose pose;
     pose.position_m = {m[3], m[7], m[11]};
     const double trace = r00 + r11 + r22;
@@ -269,13 +287,15 @@ std::optional<std::int64_t> parse_seconds_ns(const std::string& text) {
   std::string digits = mantissa.substr(0, dot);
   int point = static_cast<int>(digits.size());
   if (dot != std::string::npos) digits += mantissa.substr(dot + 1);
-  if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
+  if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos)
+    return std::nullopt;
   point += exponent;
   if (point < 0) {
     digits.insert(0, static_cast<std::size_t>(-point), '0');
     point = 0;
   }
-  if (point > static_cast<int>(digits.size())) digits.append(static_cast<std::size_t>(point) - digits.size(), '0');
+  if (point > static_cast<int>(digits.size()))
+    digits.append(static_cast<std::size_t>(point) - digits.size(), '0');
   const std::string whole = digits.substr(0, static_cast<std::size_t>(point));
   std::string fraction = digits.substr(static_cast<std::size_t>(point));
   fraction.resize(9, '0');  // beyond a nanosecond: truncated (the formats have at most 9 digits)
@@ -297,9 +317,12 @@ std::optional<SequenceFormat> parse_format(const std::string& name) {
 
 const char* to_string(SequenceFormat format) {
   switch (format) {
-    case SequenceFormat::kTum: return "tum";
-    case SequenceFormat::kEuroc: return "euroc";
-    case SequenceFormat::kKitti: return "kitti";
+    case SequenceFormat::kTum:
+      return "tum";
+    case SequenceFormat::kEuroc:
+      return "euroc";
+    case SequenceFormat::kKitti:
+      return "kitti";
   }
   return "?";
 }
@@ -307,20 +330,29 @@ const char* to_string(SequenceFormat format) {
 SequenceFormat detect_format(const fs::path& root) {
   std::error_code error;
   if (!fs::is_directory(root, error)) {
-    fail(root, 0, fs::exists(root, error) ? "is not a directory (a sequence is a folder)" : "no such folder");
+    fail(
+        root, 0,
+        fs::exists(root, error) ? "is not a directory (a sequence is a folder)" : "no such folder");
   }
   if (fs::exists(root / "rgb.txt", error)) return SequenceFormat::kTum;
   if (fs::exists(root / "mav0" / "cam0" / "data.csv", error)) return SequenceFormat::kEuroc;
   if (fs::exists(root / "times.txt", error)) return SequenceFormat::kKitti;
-  fail(root, 0, "not a sequence: no rgb.txt (TUM), mav0/cam0/data.csv (EuRoC) or times.txt (KITTI)");
+  fail(root, 0,
+       "not a sequence: no rgb.txt (TUM), mav0/cam0/data.csv (EuRoC) or times.txt (KITTI)");
 }
 
 Sequence open_sequence(const fs::path& root, SequenceFormat format, double tolerance_s) {
   Sequence sequence;
   switch (format) {
-    case SequenceFormat::kTum: sequence = open_tum(root, tolerance_s); break;
-    case SequenceFormat::kEuroc: sequence = open_euroc(root); break;
-    case SequenceFormat::kKitti: sequence = open_kitti(root); break;
+    case SequenceFormat::kTum:
+      sequence = open_tum(root, tolerance_s);
+      break;
+    case SequenceFormat::kEuroc:
+      sequence = open_euroc(root);
+      break;
+    case SequenceFormat::kKitti:
+      sequence = open_kitti(root);
+      break;
   }
   if (sequence.frames.empty()) fail(root, 0, "the sequence's index lists no frames");
   return sequence;

@@ -3,8 +3,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include <catch2/catch.hpp>
 #include <fmt/format.h>
+#include <catch2/catch.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "graph_harness.hpp"
@@ -73,11 +73,13 @@ distortion_coefficients: {{rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}}
 void replace_line(const fs::path& file, int line, const std::string& text) {
   std::ifstream in(file);
   std::vector<std::string> lines;
-  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  for (std::string l; std::getline(in, l);)
+    lines.push_back(l);
   in.close();
   lines.at(static_cast<std::size_t>(line - 1)) = text;
   std::ofstream out(file);
-  for (const auto& l : lines) out << l << "\n";
+  for (const auto& l : lines)
+    out << l << "\n";
 }
 
 }  // namespace
@@ -102,7 +104,8 @@ TEST_CASE("TUM: 200 frames at their own times, undistorted, with interpolated gr
   CHECK(outcome.reason == omniflow::StopReason::kFinished);
   const auto& images = outcome.images.at("camera.image");
   REQUIRE(images.size() == 200);
-  const auto sequence = omniflow::sequence::open_sequence(root, omniflow::sequence::SequenceFormat::kTum);
+  const auto sequence =
+      omniflow::sequence::open_sequence(root, omniflow::sequence::SequenceFormat::kTum);
   for (std::size_t k = 0; k < images.size(); ++k) {
     CHECK(images[k].header.stamp_ns ==
           sequence.frames[k].timestamp_ns - sequence.frames[0].timestamp_ns);
@@ -148,7 +151,8 @@ TEST_CASE("KITTI: 51 frames with one pose each; times written with exponents") {
   CHECK(images[1].header.stamp_ns == 104498900);
   const auto& truth = outcome.poses3.at("camera.ground_truth");
   REQUIRE(truth.size() == 51);
-  for (double coordinate : truth[0].position_m) CHECK(std::abs(coordinate) < 1e-6);
+  for (double coordinate : truth[0].position_m)
+    CHECK(std::abs(coordinate) < 1e-6);
   CHECK(truth[0].orientation_wxyz[0] == Approx(1.0));
   CHECK(truth[50].position_m[2] > 55.0);  // about 60 m straight ahead (the README says 59.9 m)
   // The images are rectified already: the calibration has no distortion, so they pass as read.
@@ -159,8 +163,8 @@ TEST_CASE("KITTI: 51 frames with one pose each; times written with exponents") {
 
 TEST_CASE("timing: rate gives one frame per release; loop starts again") {
   const fs::path root = write_tum(5);
-  auto outcome = omniflow::testing::run_graph(
-      graph(root, small_calibration(), ", timing: rate", 1.0, 10));
+  auto outcome =
+      omniflow::testing::run_graph(graph(root, small_calibration(), ", timing: rate", 1.0, 10));
   REQUIRE(outcome.error.empty());
   auto& images = outcome.images.at("camera.image");
   REQUIRE(images.size() == 5);
@@ -178,7 +182,8 @@ TEST_CASE("timing: rate gives one frame per release; loop starts again") {
 }
 
 TEST_CASE("broken sequences: each error names the file, the line and the cause") {
-  auto error_of = [](const fs::path& root, const std::string& calibration_file, const std::string& extra = "") {
+  auto error_of = [](const fs::path& root, const std::string& calibration_file,
+                     const std::string& extra = "") {
     const auto outcome = omniflow::testing::run_graph(graph(root, calibration_file, extra, 2.0));
     if (!outcome.error.empty()) return outcome.error;
     if (outcome.reason != omniflow::StopReason::kNodeFailure) return std::string();
@@ -189,27 +194,31 @@ TEST_CASE("broken sequences: each error names the file, the line and the cause")
     const fs::path root = write_tum(4);
     CHECK(error_of(root, good).empty());
     replace_line(root / "rgb.txt", 4, "100.033333 rgb/1.png extra");
-    CHECK_THAT(error_of(root, good), Catch::Contains("rgb.txt:4: expected 'timestamp filename', got 3 fields"));
+    CHECK_THAT(error_of(root, good),
+               Catch::Contains("rgb.txt:4: expected 'timestamp filename', got 3 fields"));
     replace_line(root / "rgb.txt", 4, "soon rgb/1.png");
-    CHECK_THAT(error_of(root, good), Catch::Contains("rgb.txt:4: timestamp 'soon' is not a number"));
+    CHECK_THAT(error_of(root, good),
+               Catch::Contains("rgb.txt:4: timestamp 'soon' is not a number"));
     replace_line(root / "rgb.txt", 4, "99.5 rgb/1.png");
     CHECK_THAT(error_of(root, good), Catch::Contains("rgb.txt:4: timestamps must increase"));
   }
   {
     const fs::path root = write_tum(4);
     fs::remove(root / "rgb" / "2.png");
-    CHECK_THAT(error_of(root, good),
-               Catch::Contains("rgb.txt:5: frame 2: cannot read") && Catch::Contains("no such file"));
+    CHECK_THAT(error_of(root, good), Catch::Contains("rgb.txt:5: frame 2: cannot read") &&
+                                         Catch::Contains("no such file"));
     std::ofstream(root / "rgb" / "2.png") << "not a png";
     CHECK_THAT(error_of(root, good), Catch::Contains("rgb.txt:5: frame 2: cannot read") &&
                                          Catch::Contains("not an image OpenCV can decode"));
   }
   {
     const fs::path root = write_tum(4);
-    CHECK_THAT(error_of(root, small_calibration(640, 480)),
-               Catch::Contains("0.png: is 64x48, but the calibration (small) is for 640x480 images"));
+    CHECK_THAT(
+        error_of(root, small_calibration(640, 480)),
+        Catch::Contains("0.png: is 64x48, but the calibration (small) is for 640x480 images"));
     replace_line(root / "groundtruth.txt", 3, "99.99 1 2 3 0 0 0 0.5");
-    CHECK_THAT(error_of(root, good), Catch::Contains("groundtruth.txt:3: the quaternion has norm 0.5"));
+    CHECK_THAT(error_of(root, good),
+               Catch::Contains("groundtruth.txt:3: the quaternion has norm 0.5"));
     fs::remove(root / "rgb.txt");
     CHECK_THAT(error_of(root, good), Catch::Contains("not a sequence: no rgb.txt (TUM)"));
     CHECK_THAT(error_of(root, good, ", format: tum"), Catch::Contains("rgb.txt: no such file"));
@@ -220,7 +229,8 @@ TEST_CASE("broken sequences: each error names the file, the line and the cause")
     fs::create_directories(root / "image_0");
     std::ofstream times(root / "times.txt"), poses(root / "poses.txt");
     for (int k = 0; k < 3; ++k) {
-      cv::imwrite((root / "image_0" / fmt::format("{:06d}.png", k)).string(), cv::Mat(48, 64, CV_8UC1, cv::Scalar(k)));
+      cv::imwrite((root / "image_0" / fmt::format("{:06d}.png", k)).string(),
+                  cv::Mat(48, 64, CV_8UC1, cv::Scalar(k)));
       times << fmt::format("{:e}\n", k * 0.1);
       if (k < 2) poses << "1 0 0 0 0 1 0 0 0 0 1 0\n";
     }
@@ -228,21 +238,26 @@ TEST_CASE("broken sequences: each error names the file, the line and the cause")
     poses.close();
     CHECK_THAT(error_of(root, good), Catch::Contains("poses.txt: has 2 poses for 3 frames"));
     std::ofstream(root / "poses.txt", std::ios::app) << "1 0 0 0 0 1 0 0 0 0 1\n";
-    CHECK_THAT(error_of(root, good), Catch::Contains("poses.txt:3: expected the 12 numbers of a 3x4 pose, got 11"));
+    CHECK_THAT(error_of(root, good),
+               Catch::Contains("poses.txt:3: expected the 12 numbers of a 3x4 pose, got 11"));
   }
   {
     // EuRoC: a line with no comma.
     const fs::path root = omniflow::testing::make_temp_dir("euroc");
     fs::create_directories(root / "mav0" / "cam0" / "data");
-    std::ofstream(root / "mav0" / "cam0" / "data.csv") << "#timestamp [ns],filename\n1000 1000.png\n";
-    CHECK_THAT(error_of(root, good), Catch::Contains("data.csv:2: expected 'timestamp [ns],filename', got 1 fields"));
+    std::ofstream(root / "mav0" / "cam0" / "data.csv")
+        << "#timestamp [ns],filename\n1000 1000.png\n";
+    CHECK_THAT(error_of(root, good),
+               Catch::Contains("data.csv:2: expected 'timestamp [ns],filename', got 1 fields"));
   }
 }
 
 TEST_CASE("a sequence plays identically twice, with one thread or two") {
   const fs::path root = shared_data("euroc_v101_95");
-  const auto a = omniflow::testing::run_graph(graph(root, calibration("euroc_cam0.yaml")) , {"camera.read_ahead_frames=2"});
-  const auto b = omniflow::testing::run_graph(graph(root, calibration("euroc_cam0.yaml")), {"scheduler.threads=2"});
+  const auto a = omniflow::testing::run_graph(graph(root, calibration("euroc_cam0.yaml")),
+                                              {"camera.read_ahead_frames=2"});
+  const auto b = omniflow::testing::run_graph(graph(root, calibration("euroc_cam0.yaml")),
+                                              {"scheduler.threads=2"});
   REQUIRE(a.error.empty());
   REQUIRE(b.error.empty());
   CHECK(a.combined_digest == b.combined_digest);

@@ -11,6 +11,8 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"jump_at_s", ParamType::kDouble, "s", "-1", -1, 1e9, nullptr,
      "From this time on (if >= 0), x is offset by jump_x_m"},
     {"jump_x_m", ParamType::kDouble, "m", "0.0", -1e9, 1e9, nullptr, "Size of the jump in x"},
+    {"omega_rad_per_s", ParamType::kDouble, "rad/s", "0.0", -100, 100, nullptr,
+     "Turn rate: theta grows by this much per second"},
 };
 constexpr omniflow::PortDecl kPorts[] = {
     {"pose", omniflow::PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false, "The pose"},
@@ -26,6 +28,7 @@ class PoseSource final : public omniflow::Node {
              p.get_double("theta_rad")};
     jump_at_ns_ = static_cast<std::int64_t>(p.get_double("jump_at_s") * 1e9);
     jump_x_m_ = p.get_double("jump_x_m");
+    omega_rad_per_s_ = p.get_double("omega_rad_per_s");
     output_ = context.output<omniflow::PlanarPose>("pose");
     return omniflow::Status::ok();
   }
@@ -34,6 +37,7 @@ class PoseSource final : public omniflow::Node {
     pose = pose_;
     pose.header.stamp_ns = context.time_ns;
     if (jump_at_ns_ >= 0 && context.time_ns >= jump_at_ns_) pose.x_m += jump_x_m_;
+    pose.theta_rad += omega_rad_per_s_ * static_cast<double>(context.time_ns) * 1e-9;
     return omniflow::Status::ok();
   }
 
@@ -41,6 +45,7 @@ class PoseSource final : public omniflow::Node {
   omniflow::PlanarPose pose_;
   std::int64_t jump_at_ns_ = -1;
   double jump_x_m_ = 0.0;
+  double omega_rad_per_s_ = 0.0;
   omniflow::Output<omniflow::PlanarPose> output_;
 };
 }  // namespace

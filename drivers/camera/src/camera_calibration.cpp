@@ -22,15 +22,15 @@ std::vector<double> read_matrix(const std::filesystem::path& file, const YAML::N
   const int file_cols = read_key<int>(file, node, "cols");
   const auto data = read_key<std::vector<double>>(file, node, "data");
   if (file_rows != rows || (cols_or_zero > 0 && file_cols != cols_or_zero)) {
-    fail_at(file, node,
-            fmt::format("'{}' must be {}x{}, got {}x{}", key, rows,
-                        cols_or_zero > 0 ? std::to_string(cols_or_zero) : "N", file_rows,
-                        file_cols));
+    fail_at(
+        file, node,
+        fmt::format("'{}' must be {}x{}, got {}x{}", key, rows,
+                    cols_or_zero > 0 ? std::to_string(cols_or_zero) : "N", file_rows, file_cols));
   }
   if (static_cast<int>(data.size()) != file_rows * file_cols) {
-    fail_at(file, node["data"],
-            fmt::format("'{}' says {}x{} but has {} numbers", key, file_rows, file_cols,
-                        data.size()));
+    fail_at(
+        file, node["data"],
+        fmt::format("'{}' says {}x{} but has {} numbers", key, file_rows, file_cols, data.size()));
   }
   for (double value : data) {
     if (!std::isfinite(value)) fail_at(file, node["data"], fmt::format("'{}' has {}", key, value));
@@ -44,8 +44,8 @@ cv::Matx33d intrinsic_matrix(const std::filesystem::path& file, const YAML::Node
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c)
       k(r, c) = data[static_cast<std::size_t>(r * stride + c)];
-  if (!(k(0, 0) > 0.0) || !(k(1, 1) > 0.0) || k(1, 0) != 0.0 || k(2, 0) != 0.0 ||
-      k(2, 1) != 0.0 || k(2, 2) != 1.0) {
+  if (!(k(0, 0) > 0.0) || !(k(1, 1) > 0.0) || k(1, 0) != 0.0 || k(2, 0) != 0.0 || k(2, 1) != 0.0 ||
+      k(2, 2) != 1.0) {
     fail_at(file, node, "not an intrinsic matrix [fx s cx; 0 fy cy; 0 0 1] with fx, fy > 0");
   }
   return k;
@@ -70,8 +70,8 @@ CameraCalibration load_camera_calibration(const std::filesystem::path& file) {
       calibration.height_px > 16384) {
     fail_at(file, root["image_width"], "image_width and image_height must be in [1, 16384]");
   }
-  calibration.camera_matrix =
-      intrinsic_matrix(file, root["camera_matrix"], read_matrix(file, root, "camera_matrix", 3, 3), 3);
+  calibration.camera_matrix = intrinsic_matrix(file, root["camera_matrix"],
+                                               read_matrix(file, root, "camera_matrix", 3, 3), 3);
 
   const auto model = read_key<std::string>(file, root, "distortion_model");
   const auto coefficients = read_matrix(file, root, "distortion_coefficients", 1, 0);
@@ -109,15 +109,16 @@ CameraCalibration load_camera_calibration(const std::filesystem::path& file) {
   calibration.undistorted_matrix = calibration.camera_matrix;
   if (root["projection_matrix"]) {
     const auto projection = read_matrix(file, root, "projection_matrix", 3, 4);
-    calibration.undistorted_matrix = intrinsic_matrix(file, root["projection_matrix"], projection, 4);
+    calibration.undistorted_matrix =
+        intrinsic_matrix(file, root["projection_matrix"], projection, 4);
   }
   return calibration;
 }
 
 Undistorter::Undistorter(const CameraCalibration& calibration) {
   const cv::Size size(calibration.width_px, calibration.height_px);
-  identity_ = !calibration.has_distortion() &&
-              calibration.camera_matrix == calibration.undistorted_matrix;
+  identity_ =
+      !calibration.has_distortion() && calibration.camera_matrix == calibration.undistorted_matrix;
   if (identity_) return;
   const cv::Mat camera(calibration.camera_matrix);
   const cv::Mat target(calibration.undistorted_matrix);

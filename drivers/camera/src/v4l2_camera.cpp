@@ -6,11 +6,11 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <time.h>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
-#include <time.h>
 
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
@@ -37,18 +37,21 @@ struct FileDescriptor final {
 std::string probe_v4l2_device(const std::string& device, const std::string& pixel_format) {
   struct stat info {};
   if (::stat(device.c_str(), &info) != 0) {
-    return errno == ENOENT ? fmt::format("{}: no such device (is the camera plugged in? `ls "
-                                         "/dev/video*` lists the cameras)",
-                                         device)
+    return errno == ENOENT ? fmt::format(
+                                 "{}: no such device (is the camera plugged in? `ls "
+                                 "/dev/video*` lists the cameras)",
+                                 device)
                            : fmt::format("{}: {}", device, std::strerror(errno));
   }
-  if (!S_ISCHR(info.st_mode)) return fmt::format("{}: is not a device (a V4L2 camera is a character device)", device);
+  if (!S_ISCHR(info.st_mode))
+    return fmt::format("{}: is not a device (a V4L2 camera is a character device)", device);
   FileDescriptor file{::open(device.c_str(), O_RDWR | O_NONBLOCK)};
   if (file.fd < 0) {
     if (errno == EACCES || errno == EPERM) {
       return fmt::format("{}: permission denied (add the user to the 'video' group)", device);
     }
-    if (errno == EBUSY) return fmt::format("{}: busy (another program is using the camera)", device);
+    if (errno == EBUSY)
+      return fmt::format("{}: busy (another program is using the camera)", device);
     return fmt::format("{}: cannot open: {}", device, std::strerror(errno));
   }
   v4l2_capability capability{};
@@ -89,7 +92,9 @@ CaptureThread::CaptureThread(const CapturedFrame& initial, Grab grab)
         }
       }) {}
 
-CaptureThread::~CaptureThread() { stop(); }
+CaptureThread::~CaptureThread() {
+  stop();
+}
 
 void CaptureThread::stop() {
   running_.store(false, std::memory_order_release);
@@ -103,7 +108,8 @@ CaptureThread::Grab open_v4l2_camera(const V4l2Settings& settings) {
   }
   auto capture = std::make_shared<cv::VideoCapture>();
   if (!capture->open(settings.device, cv::CAP_V4L2)) {
-    throw std::runtime_error(fmt::format("{}: OpenCV's V4L2 backend cannot open it", settings.device));
+    throw std::runtime_error(
+        fmt::format("{}: OpenCV's V4L2 backend cannot open it", settings.device));
   }
   const std::string& f = settings.pixel_format;
   capture->set(cv::CAP_PROP_FOURCC, cv::VideoWriter::fourcc(f[0], f[1], f[2], f[3]));

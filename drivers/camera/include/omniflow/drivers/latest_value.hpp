@@ -22,8 +22,8 @@ class LatestValue final {
 
   /// Makes back() the newest value; the previous newest, if never taken, counts as dropped.
   void publish() {
-    const std::uint8_t previous = middle_.exchange(static_cast<std::uint8_t>(back_ | kFresh),
-                                                   std::memory_order_acq_rel);
+    const std::uint8_t previous =
+        middle_.exchange(static_cast<std::uint8_t>(back_ | kFresh), std::memory_order_acq_rel);
     if (previous & kFresh) dropped_.fetch_add(1, std::memory_order_relaxed);
     back_ = previous & kIndex;
     published_.fetch_add(1, std::memory_order_relaxed);
@@ -45,9 +45,9 @@ class LatestValue final {
   static constexpr std::uint8_t kIndex = 0x3;
   static constexpr std::uint8_t kFresh = 0x4;
   std::array<T, 3> slots_;
-  std::uint8_t back_ = 0;                  // producer only
-  std::uint8_t front_ = 1;                 // consumer only
-  std::atomic<std::uint8_t> middle_{2};    // index | kFresh
+  std::uint8_t back_ = 0;                // producer only
+  std::uint8_t front_ = 1;               // consumer only
+  std::atomic<std::uint8_t> middle_{2};  // index | kFresh
   std::atomic<std::uint64_t> dropped_{0};
   std::atomic<std::uint64_t> published_{0};
 };

@@ -33,10 +33,9 @@ inline YAML::Node load_yaml_file(const std::filesystem::path& file, const char* 
   try {
     return YAML::LoadFile(file.string());
   } catch (const YAML::BadFile&) {
-    throw std::runtime_error(fmt::format("{}: cannot open the {} file ({})", file.string(), what,
-                                         std::filesystem::exists(file, error)
-                                             ? "permission denied?"
-                                             : "no such file"));
+    throw std::runtime_error(
+        fmt::format("{}: cannot open the {} file ({})", file.string(), what,
+                    std::filesystem::exists(file, error) ? "permission denied?" : "no such file"));
   } catch (const YAML::ParserException& e) {
     throw std::runtime_error(
         fmt::format("{}:{}:{}: {}", file.string(), e.mark.line + 1, e.mark.column + 1, e.msg));
