@@ -9,3 +9,10 @@ add_executable(omniflow-bench-planner planner_bench.cpp)
 target_link_libraries(omniflow-bench-planner PRIVATE omniflow_grid_search Boost::headers CLI11::CLI11 fmt::fmt omniflow_warnings)
 target_compile_definitions(omniflow-bench-planner PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 set_target_properties(omniflow-bench-planner PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+add_executable(omniflow-bench-camera camera_bench.cpp)
+target_link_libraries(omniflow-bench-camera PRIVATE omniflow_framework omniflow_warehouse_renderer
+  omniflow_camera_driver omniflow::opencv_core omniflow::opencv_imgcodecs CLI11::CLI11 fmt::fmt omniflow_warnings)
+target_compile_definitions(omniflow-bench-camera PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+set_target_properties(omniflow-bench-camera PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+add_dependencies(omniflow-bench-camera omniflow_camera_sequence)

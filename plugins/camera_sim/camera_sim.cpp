@@ -36,7 +36,8 @@ constexpr omniflow::ParamDecl kParams[] = {
      "White Gaussian pixel noise"},
     {"gain_amplitude", ParamType::kDouble, "", "0", 0, 0.9, nullptr,
      "Exposure change: the image is scaled by 1 + A sin(2 pi t / period + phase)"},
-    {"gain_period_s", ParamType::kDouble, "s", "10", 0.1, 1e6, nullptr, "Period of the exposure change"},
+    {"gain_period_s", ParamType::kDouble, "s", "10", 0.1, 1e6, nullptr,
+     "Period of the exposure change"},
     {"vignette", ParamType::kDouble, "", "0.2", 0, 1, nullptr,
      "Strength V of the fall-off 1 - V (1 - cos^4 alpha) at angle alpha from the axis"},
     {"motion_blur_samples", ParamType::kInt, "", "1", 1, 16, nullptr,
@@ -79,8 +80,9 @@ class CameraSim final : public omniflow::Node {
     camera.cy_px = 0.5 * (camera.height_px - 1);
     camera.height_m = p.get_double("height_m");
     if (camera.height_m >= world_->ceiling_height_m) {
-      return omniflow::Status::error(fmt::format("height_m ({} m) must be below the world's ceiling ({} m)",
-                                                 camera.height_m, world_->ceiling_height_m));
+      return omniflow::Status::error(
+          fmt::format("height_m ({} m) must be below the world's ceiling ({} m)", camera.height_m,
+                      world_->ceiling_height_m));
     }
     renderer_.emplace(*world_, camera);
     omniflow::camera_sim::SensorSettings sensor;
@@ -105,14 +107,16 @@ class CameraSim final : public omniflow::Node {
     depth_out_ = context.output<omniflow::Image>("depth");
     camera_pose_out_ = context.output<omniflow::Pose3>("camera_pose");
     frame_rate_hz_ = p.get_double("frame_rate_hz");
-    const double release_rate_hz = context.period_ns() > 0 ? 1e9 / static_cast<double>(context.period_ns()) : 0.0;
+    const double release_rate_hz =
+        context.period_ns() > 0 ? 1e9 / static_cast<double>(context.period_ns()) : 0.0;
     if (frame_rate_hz_ > 0.0 && frame_rate_hz_ > release_rate_hz) {
       return omniflow::Status::error(fmt::format(
           "frame_rate_hz ({} Hz) is above the node's rate_hz ({} Hz): give the node a rate_hz of "
           "at least {} (the base rate is usual), or lower frame_rate_hz",
           frame_rate_hz_, release_rate_hz, frame_rate_hz_));
     }
-    period_s_ = frame_rate_hz_ > 0.0 ? 1.0 / frame_rate_hz_ : static_cast<double>(context.period_ns()) * 1e-9;
+    period_s_ = frame_rate_hz_ > 0.0 ? 1.0 / frame_rate_hz_
+                                     : static_cast<double>(context.period_ns()) * 1e-9;
     return omniflow::Status::ok();
   }
 
@@ -122,7 +126,8 @@ class CameraSim final : public omniflow::Node {
     // 60 Hz has no whole-nanosecond period, so frames fall on the first release at or after
     // k / frame_rate_hz, exactly as robot_sim's 60 Hz pose sensor does.
     if (frame_rate_hz_ > 0.0) {
-      const auto due_ns = static_cast<std::int64_t>(std::ceil(static_cast<double>(frames_) * 1e9 / frame_rate_hz_ - 1e-3));
+      const auto due_ns = static_cast<std::int64_t>(
+          std::ceil(static_cast<double>(frames_) * 1e9 / frame_rate_hz_ - 1e-3));
       if (context.time_ns < due_ns) return omniflow::Status::ok();
     }
     const std::uint64_t frame_index = frames_++;
@@ -132,10 +137,12 @@ class CameraSim final : public omniflow::Node {
     const std::size_t pixels = static_cast<std::size_t>(width) * height;
     const omniflow::Header header{context.time_ns, static_cast<std::uint32_t>(frame_index),
                                   omniflow::Frame::kCamera};
-    const omniflow::PinholeIntrinsics intrinsics{camera.fx_px, camera.fy_px, camera.cx_px, camera.cy_px};
+    const omniflow::PinholeIntrinsics intrinsics{camera.fx_px, camera.fy_px, camera.cx_px,
+                                                 camera.cy_px};
 
     omniflow::Image& depth = depth_out_ ? depth_out_.write() : depth_scratch_image_;
-    fill_header(depth, header, width, height, width * 4, omniflow::PixelFormat::kDepth32F, intrinsics);
+    fill_header(depth, header, width, height, width * 4, omniflow::PixelFormat::kDepth32F,
+                intrinsics);
     depth.data.resize(pixels * sizeof(float));
     float* depth_m = reinterpret_cast<float*>(depth.data.data());
     renderer_->render(pose->x_m, pose->z_m, pose->theta_rad, radiance_.data(), depth_m);
@@ -161,7 +168,7 @@ class CameraSim final : public omniflow::Node {
 
  private:
   void fill_header(omniflow::Image& image, const omniflow::Header& header, std::uint32_t width,
-                          std::uint32_t height, std::uint32_t stride, omniflow::PixelFormat format,
+                   std::uint32_t height, std::uint32_t stride, omniflow::PixelFormat format,
                    const omniflow::PinholeIntrinsics& intrinsics) const {
     image.header = header;
     image.camera_id = camera_id_;
@@ -185,10 +192,12 @@ class CameraSim final : public omniflow::Node {
       renderer_->render(pose.x_m + s * (pose.x_m - previous_pose_.x_m),
                         pose.z_m + s * (pose.z_m - previous_pose_.z_m), pose.theta_rad + s * dtheta,
                         sample_radiance_.data(), sample_depth_.data());
-      for (std::size_t i = 0; i < accumulated_.size(); ++i) accumulated_[i] += sample_radiance_[i];
+      for (std::size_t i = 0; i < accumulated_.size(); ++i)
+        accumulated_[i] += sample_radiance_[i];
     }
     const float inverse = 1.0F / static_cast<float>(blur_samples_);
-    for (std::size_t i = 0; i < radiance_.size(); ++i) radiance_[i] = accumulated_[i] * inverse;
+    for (std::size_t i = 0; i < radiance_.size(); ++i)
+      radiance_[i] = accumulated_[i] * inverse;
   }
 
   std::unique_ptr<omniflow::camera_sim::World> world_;
@@ -211,6 +220,7 @@ class CameraSim final : public omniflow::Node {
 
 }  // namespace
 
-OMNIFLOW_PLUGIN(CameraSim, "camera_sim", "1.0.0",
-                "The warehouse rendered from the robot's true pose: image, exact depth, camera pose",
-                kParams, kPorts)
+OMNIFLOW_PLUGIN(
+    CameraSim, "camera_sim", "1.0.0",
+    "The warehouse rendered from the robot's true pose: image, exact depth, camera pose", kParams,
+    kPorts)

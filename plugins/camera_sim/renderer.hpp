@@ -34,19 +34,26 @@ class Renderer final {
   /// Renders radiance (grey levels, 0-255 before exposure) and depth (m along the optical axis)
   /// for a camera at ground position (x, z) and heading theta. Both buffers are width x height,
   /// row-major. Allocates nothing.
-  void render(double x_m, double z_m, double theta_rad, float* radiance, float* depth_m) const;
+  void render(double x_m, double z_m, double theta_rad, float* radiance, float* depth_m);
 
   const CameraModel& camera() const { return camera_; }
 
  private:
-  struct Column;
   void render_column(int u, double x_m, double z_m, double cos_t, double sin_t, float* radiance,
                      float* depth_m) const;
-  float sample(const Texture& texture, double s_m, double t_m, double metres_per_pixel) const;
 
   const World& world_;
   CameraModel camera_;
-  std::vector<float> inverse_row_;  ///< 1 / (v - cy), per row.
+  std::vector<float> inverse_row_;                     ///< 1 / (v - cy), per row.
+  std::vector<float> column_radiance_, column_depth_;  ///< Column-major scratch.
+  /// Floor (or ceiling) seen on one image row: its depth, mip level and texel coordinates.
+  struct RowParameters {
+    float shade, depth;
+    int level;
+    std::uint32_t s0, t0, ds, dt;
+    bool ceiling;
+  };
+  std::vector<RowParameters> row_planes_;
 };
 
 }  // namespace omniflow::camera_sim

@@ -28,14 +28,16 @@ SensorEffects::SensorEffects(const CameraModel& camera, const SensorSettings& se
   std::mt19937_64 random(settings.seed);
   std::normal_distribution<float> normal(0.0F, 1.0F);
   normal_table_.resize(kNormalTableSize);
-  for (float& n : normal_table_) n = normal(random);
+  for (float& n : normal_table_)
+    n = normal(random);
 }
 
 void SensorEffects::apply(const float* radiance, std::int64_t time_ns, std::uint64_t frame,
                           std::uint8_t* out) const {
   const double t = static_cast<double>(time_ns) * 1e-9;
   const auto gain = static_cast<float>(
-      1.0 + settings_.gain_amplitude * std::sin(2.0 * M_PI * t / settings_.gain_period_s + gain_phase_));
+      1.0 +
+      settings_.gain_amplitude * std::sin(2.0 * M_PI * t / settings_.gain_period_s + gain_phase_));
   const std::uint64_t key = mix_bits(settings_.seed ^ mix_bits(frame));
   std::size_t index = key & (kNormalTableSize - 1);
   const std::size_t stride = ((key >> 20) & (kNormalTableSize - 1)) | 1U;

@@ -11,10 +11,10 @@
 namespace omniflow::camera_sim {
 
 struct SensorSettings {
-  double noise_stddev = 2.0;     ///< Grey levels.
-  double gain_amplitude = 0.0;   ///< A in 1 + A sin(2 pi t / period + phase).
+  double noise_stddev = 2.0;    ///< Grey levels.
+  double gain_amplitude = 0.0;  ///< A in 1 + A sin(2 pi t / period + phase).
   double gain_period_s = 10.0;
-  double vignette = 0.2;         ///< V in 1 - V (1 - cos^4 alpha).
+  double vignette = 0.2;  ///< V in 1 - V (1 - cos^4 alpha).
   std::uint64_t seed = 0;
 };
 
@@ -23,7 +23,8 @@ class SensorEffects final {
   SensorEffects(const CameraModel& camera, const SensorSettings& settings);
 
   /// I_out = clamp(round(g(t) v(u, v) I + sigma n), 0, 255), n ~ N(0, 1) white. Allocates nothing.
-  void apply(const float* radiance, std::int64_t time_ns, std::uint64_t frame, std::uint8_t* out) const;
+  void apply(const float* radiance, std::int64_t time_ns, std::uint64_t frame,
+             std::uint8_t* out) const;
 
  private:
   static constexpr std::size_t kNormalTableSize = 1 << 16;

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <limits>
 
-#include <catch2/catch.hpp>
 #include <fmt/format.h>
+#include <catch2/catch.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "camera_pose.hpp"
@@ -39,7 +39,8 @@ fs::path write_room(const std::string& box_texture = "{procedural: flat, mean: 8
   std::ofstream(dir / "room.pgm", std::ios::binary) << pgm;
   std::ofstream(dir / "room.yaml") << "image: room.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n"
                                       "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
-  std::ofstream(dir / "world.yaml") << fmt::format(R"(map: room.yaml
+  std::ofstream(dir / "world.yaml")
+      << fmt::format(R"(map: room.yaml
 ceiling_height_m: {}
 floor_texture: floor
 ceiling_texture: ceiling
@@ -55,7 +56,7 @@ textures:
   wall: {{procedural: flat, mean: 120}}
   box: {}
 )",
-                                                   kCeiling, kCeiling, kCeiling, kCeiling, kCeiling, box_texture);
+                     kCeiling, kCeiling, kCeiling, kCeiling, kCeiling, box_texture);
   return dir / "world.yaml";
 }
 
@@ -70,13 +71,17 @@ double expected_depth(const CameraModel& camera, double x, double z, double thet
   const double a = (u - camera.cx_px) / camera.fx_px, b = (v - camera.cy_px) / camera.fy_px;
   const double origin[3] = {x, -camera.height_m, z};
   double direction[3];
-  for (int i = 0; i < 3; ++i) direction[i] = f[i] + a * r[i] + (i == 1 ? b : 0.0);
+  for (int i = 0; i < 3; ++i)
+    direction[i] = f[i] + a * r[i] + (i == 1 ? b : 0.0);
   double best = std::numeric_limits<double>::infinity();
-  if (direction[1] > 0) best = std::min(best, camera.height_m / direction[1]);            // floor
-  if (direction[1] < 0) best = std::min(best, (kCeiling - camera.height_m) / -direction[1]);  // ceiling
+  if (direction[1] > 0) best = std::min(best, camera.height_m / direction[1]);  // floor
+  if (direction[1] < 0)
+    best = std::min(best, (kCeiling - camera.height_m) / -direction[1]);  // ceiling
   const Box boxes[] = {{6.0, 7.0, -1.5, 0.0, 4.0, 6.0},
-                       {-1, 0.1, -kCeiling, 0, -1, 11}, {9.9, 11, -kCeiling, 0, -1, 11},
-                       {-1, 11, -kCeiling, 0, -1, 0.1}, {-1, 11, -kCeiling, 0, 9.9, 11}};
+                       {-1, 0.1, -kCeiling, 0, -1, 11},
+                       {9.9, 11, -kCeiling, 0, -1, 11},
+                       {-1, 11, -kCeiling, 0, -1, 0.1},
+                       {-1, 11, -kCeiling, 0, 9.9, 11}};
   for (const Box& box : boxes) {
     const double lo[3] = {box.x0, box.y0, box.z0}, hi[3] = {box.x1, box.y1, box.z1};
     double t_near = 0.0, t_far = std::numeric_limits<double>::infinity();
@@ -111,12 +116,16 @@ CameraModel small_camera() {
 TEST_CASE("rendered depth equals independent ray geometry, from many poses") {
   const auto world = omniflow::camera_sim::load_world(write_room());
   const CameraModel camera = small_camera();
-  const Renderer renderer(world, camera);
+  Renderer renderer(world, camera);
   std::vector<float> radiance(160 * 120), depth(160 * 120);
   int checked = 0, matched = 0;
-  for (const auto& [x, z, theta] : std::vector<std::array<double, 3>>{
-           {2.0, 5.0, 0.0}, {2.0, 5.0, 0.3}, {5.0, 2.0, 1.2}, {8.5, 8.0, -2.4}, {3.3, 7.7, 3.0},
-           {5.5, 5.0, 0.05}, {1.0, 1.0, 0.785398}}) {
+  for (const auto& [x, z, theta] : std::vector<std::array<double, 3>>{{2.0, 5.0, 0.0},
+                                                                      {2.0, 5.0, 0.3},
+                                                                      {5.0, 2.0, 1.2},
+                                                                      {8.5, 8.0, -2.4},
+                                                                      {3.3, 7.7, 3.0},
+                                                                      {5.5, 5.0, 0.05},
+                                                                      {1.0, 1.0, 0.785398}}) {
     renderer.render(x, z, theta, radiance.data(), depth.data());
     for (int v = 0; v < 120; ++v) {
       for (int u = 0; u < 160; ++u) {
@@ -146,23 +155,25 @@ TEST_CASE("a textured point appears where the pinhole projects it") {
   REQUIRE(spot_z > 4.0 - 4.0);  // within one tile from z = 0: the tile covers z in [4, 8) too
   const double world_z = spot_z + 4.0;  // the tile repeats every 4 m; the face spans z 4-6
   const CameraModel camera = small_camera();
-  const Renderer renderer(world, camera);
+  Renderer renderer(world, camera);
   std::vector<float> radiance(160 * 120), depth(160 * 120);
-  for (const auto& [x, z, theta] : std::vector<std::array<double, 3>>{
-           {4.0, 5.0, 0.0}, {3.0, 4.0, 0.4}, {4.5, 6.5, -0.5}}) {
+  for (const auto& [x, z, theta] :
+       std::vector<std::array<double, 3>>{{4.0, 5.0, 0.0}, {3.0, 4.0, 0.4}, {4.5, 6.5, -0.5}}) {
     renderer.render(x, z, theta, radiance.data(), depth.data());
     // Pinhole projection of the spot's centre (x = 6, height spot_height, z = world_z).
     const double d[3] = {6.0 - x, -spot_height + camera.height_m, world_z - z};
     const double xc = d[0] * std::sin(theta) - d[2] * std::cos(theta);
     const double yc = d[1];
     const double zc = d[0] * std::cos(theta) + d[2] * std::sin(theta);
-    const double u = camera.fx_px * xc / zc + camera.cx_px, v = camera.fy_px * yc / zc + camera.cy_px;
+    const double u = camera.fx_px * xc / zc + camera.cx_px,
+                 v = camera.fy_px * yc / zc + camera.cy_px;
     REQUIRE(u > 2);
     REQUIRE(u < 157);
     double sum = 0, su = 0, sv = 0;
     for (int row = 0; row < 120; ++row) {
       for (int col = 0; col < 160; ++col) {
-        const double w = std::max(0.0F, radiance[static_cast<std::size_t>(row) * 160 + col] - 200.0F);
+        const double w =
+            std::max(0.0F, radiance[static_cast<std::size_t>(row) * 160 + col] - 200.0F);
         sum += w, su += w * col, sv += w * row;
       }
     }
@@ -204,7 +215,9 @@ connections:
 )",
                      duration, world, camera_params);
 }
-std::string warehouse_world() { return std::string(OMNIFLOW_SOURCE_DIR) + "/config/worlds/warehouse.yaml"; }
+std::string warehouse_world() {
+  return std::string(OMNIFLOW_SOURCE_DIR) + "/config/worlds/warehouse.yaml";
+}
 }  // namespace
 
 TEST_CASE("camera_sim in a graph: 60 Hz image, depth and pose; the same with one thread or two") {
@@ -219,11 +232,13 @@ TEST_CASE("camera_sim in a graph: 60 Hz image, depth and pose; the same with one
   const auto& pose = a.poses3.at("camera.camera_pose")[0];
   CHECK(pose.position_m[0] == 2.0);
   CHECK(pose.position_m[1] == -0.3);
-  const auto b = omniflow::testing::run_graph(camera_graph(warehouse_world()), {"scheduler.threads=2"});
+  const auto b =
+      omniflow::testing::run_graph(camera_graph(warehouse_world()), {"scheduler.threads=2"});
   REQUIRE(b.error.empty());
   CHECK(a.combined_digest == b.combined_digest);
   // Another seed changes the noise, and only the noise.
-  const auto c = omniflow::testing::run_graph(camera_graph(warehouse_world()), {"scheduler.seed=4"});
+  const auto c =
+      omniflow::testing::run_graph(camera_graph(warehouse_world()), {"scheduler.seed=4"});
   CHECK(c.digests.at("camera.image") != a.digests.at("camera.image"));
   CHECK(c.digests.at("camera.depth") == a.digests.at("camera.depth"));
   // The image has the gradients direct VO needs: a good share of strongly textured pixels.
@@ -232,7 +247,8 @@ TEST_CASE("camera_sim in a graph: 60 Hz image, depth and pose; the same with one
   for (std::size_t v = 1; v + 1 < 480; ++v)
     for (std::size_t u = 1; u + 1 < 640; ++u)
       strong += std::abs(frame[v * 640 + u + 1] - frame[v * 640 + u - 1]) +
-                    std::abs(frame[(v + 1) * 640 + u] - frame[(v - 1) * 640 + u]) > 24;
+                    std::abs(frame[(v + 1) * 640 + u] - frame[(v - 1) * 640 + u]) >
+                24;
   INFO(strong << " pixels with a gradient over 24 grey levels");
   CHECK(strong > 640 * 480 / 20);
 }
@@ -241,8 +257,8 @@ TEST_CASE("config/cameras/sim.yaml is what camera_sim publishes at its defaults"
   const auto outcome = omniflow::testing::run_graph(camera_graph(warehouse_world(), "", 0.02));
   REQUIRE(outcome.error.empty());
   const auto& k = outcome.images.at("camera.image")[0].intrinsics;
-  const auto sim = omniflow::drivers::load_camera_calibration(
-      fs::path(OMNIFLOW_SOURCE_DIR) / "config" / "cameras" / "sim.yaml");
+  const auto sim = omniflow::drivers::load_camera_calibration(fs::path(OMNIFLOW_SOURCE_DIR) /
+                                                              "config" / "cameras" / "sim.yaml");
   CHECK(sim.width_px == 640);
   CHECK(sim.height_px == 480);
   CHECK(sim.camera_matrix(0, 0) == Approx(k.fx_px).epsilon(1e-12));
@@ -256,7 +272,8 @@ TEST_CASE("noise, gain and vignette do what their parameters say") {
   const std::string room = write_room().string();
   const std::string clean = ", noise_stddev: 0, vignette: 0";
   const auto base = omniflow::testing::run_graph(camera_graph(room, clean, 0.05));
-  const auto noisy = omniflow::testing::run_graph(camera_graph(room, ", noise_stddev: 6, vignette: 0", 0.05));
+  const auto noisy =
+      omniflow::testing::run_graph(camera_graph(room, ", noise_stddev: 6, vignette: 0", 0.05));
   REQUIRE(base.error.empty());
   REQUIRE(noisy.error.empty());
   const auto& a = base.images.at("camera.image")[1].data;
@@ -273,7 +290,8 @@ TEST_CASE("noise, gain and vignette do what their parameters say") {
   // Two frames have different noise.
   CHECK(noisy.images.at("camera.image")[1].data != noisy.images.at("camera.image")[2].data);
   // Vignette: the corners darken by the cos^4 law, the centre does not.
-  const auto vignetted = omniflow::testing::run_graph(camera_graph(room, ", noise_stddev: 0, vignette: 1", 0.05));
+  const auto vignetted =
+      omniflow::testing::run_graph(camera_graph(room, ", noise_stddev: 0, vignette: 1", 0.05));
   const auto& c = vignetted.images.at("camera.image")[1].data;
   CHECK(c[240 * 640 + 320] == Approx(a[240 * 640 + 320]).margin(1));
   const double corner_ratio = static_cast<double>(c[5 * 640 + 5]) / a[5 * 640 + 5];
@@ -284,11 +302,13 @@ TEST_CASE("noise, gain and vignette do what their parameters say") {
       camera_graph(room, clean + ", gain_amplitude: 0.5, gain_period_s: 0.2", 0.2));
   double lowest = 1e9, highest = 0;
   double base_mean = 0;
-  for (auto v : a) base_mean += v;
+  for (auto v : a)
+    base_mean += v;
   base_mean /= n;
   for (const auto& image : gained.images.at("camera.image")) {
     double mean = 0;
-    for (auto v : image.data) mean += v;
+    for (auto v : image.data)
+      mean += v;
     mean /= n;
     lowest = std::min(lowest, mean / base_mean);
     highest = std::max(highest, mean / base_mean);
@@ -320,7 +340,8 @@ connections:
   CHECK(sharp.digests.at("camera.depth") == blurred.digests.at("camera.depth"));
   auto gradient = [](const std::vector<std::uint8_t>& image) {
     double sum = 0;
-    for (std::size_t i = 1; i < image.size(); ++i) sum += std::abs(image[i] - image[i - 1]);
+    for (std::size_t i = 1; i < image.size(); ++i)
+      sum += std::abs(image[i] - image[i - 1]);
     return sum;
   };
   const auto& s = sharp.images.at("camera.image").back().data;

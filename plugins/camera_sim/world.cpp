@@ -25,9 +25,11 @@ constexpr int kTextureSize = 1 << kTextureLog2;
 /// Periodic value noise: random lattice values, smoothstep-interpolated, wrapping at `period`.
 class PeriodicNoise final {
  public:
-  PeriodicNoise(int period, std::mt19937& random) : period_(period), values_(static_cast<std::size_t>(period * period)) {
+  PeriodicNoise(int period, std::mt19937& random)
+      : period_(period), values_(static_cast<std::size_t>(period * period)) {
     std::uniform_real_distribution<float> uniform(-1.0F, 1.0F);
-    for (float& v : values_) v = uniform(random);
+    for (float& v : values_)
+      v = uniform(random);
   }
   /// u, v in [0, 1): one period across the tile.
   float at(float u, float v) const {
@@ -62,7 +64,8 @@ float fractal(const std::vector<PeriodicNoise>& octaves, float u, float v) {
 
 std::vector<PeriodicNoise> make_octaves(std::mt19937& random, int first_period, int count) {
   std::vector<PeriodicNoise> octaves;
-  for (int o = 0; o < count; ++o) octaves.emplace_back(first_period << o, random);
+  for (int o = 0; o < count; ++o)
+    octaves.emplace_back(first_period << o, random);
   return octaves;
 }
 
@@ -79,21 +82,28 @@ cv::Mat procedural(const fs::path& file, const YAML::Node& node, const std::stri
   } else if (kind == "noise") {
     for (int r = 0; r < kTextureSize; ++r)
       for (int c = 0; c < kTextureSize; ++c)
-        at(r, c) = static_cast<float>(mean + contrast * fractal(noise, static_cast<float>(c) / n, static_cast<float>(r) / n));
+        at(r, c) = static_cast<float>(
+            mean + contrast * fractal(noise, static_cast<float>(c) / n, static_cast<float>(r) / n));
   } else if (kind == "bricks") {
     // 4 bricks a row, 10 rows a tile, every other row shifted by half a brick; dark mortar.
     std::uniform_real_distribution<float> shade(-1.0F, 1.0F);
     std::vector<float> brick_shade(64);
-    for (float& s : brick_shade) s = shade(random);
+    for (float& s : brick_shade)
+      s = shade(random);
     for (int r = 0; r < kTextureSize; ++r) {
       const int row = r * 10 / kTextureSize;
       for (int c = 0; c < kTextureSize; ++c) {
         const int shifted = c + (row % 2) * kTextureSize / 8;
         const int column = (shifted * 4 / kTextureSize) % 4;
-        const bool mortar = (r * 10) % kTextureSize < 10 * 3 || (shifted * 4) % kTextureSize < 4 * 3;
+        const bool mortar =
+            (r * 10) % kTextureSize < 10 * 3 || (shifted * 4) % kTextureSize < 4 * 3;
         const float detail = fractal(noise, static_cast<float>(c) / n, static_cast<float>(r) / n);
-        at(r, c) = mortar ? static_cast<float>(mean - contrast) + 10.0F * detail
-                          : static_cast<float>(mean + 0.5 * contrast * brick_shade[static_cast<std::size_t>(row * 4 + column)] + 0.4 * contrast * detail);
+        at(r, c) =
+            mortar ? static_cast<float>(mean - contrast) + 10.0F * detail
+                   : static_cast<float>(
+                         mean +
+                         0.5 * contrast * brick_shade[static_cast<std::size_t>(row * 4 + column)] +
+                         0.4 * contrast * detail);
       }
     }
   } else if (kind == "rack") {
@@ -115,9 +125,12 @@ cv::Mat procedural(const fs::path& file, const YAML::Node& node, const std::stri
           // Two boxes a bay, per shelf; a thin gap between them.
           const int shelf = static_cast<int>(v * 3.0F), box = u < 0.5F ? 0 : 1;
           const float local_u = std::fmod(u, 0.5F);
-          const float gap = local_u < 0.03F || local_u > 0.47F || std::fmod(v, 1.0F / 3.0F) > 0.30F ? -0.8F : 0.0F;
+          const float gap = local_u < 0.03F || local_u > 0.47F || std::fmod(v, 1.0F / 3.0F) > 0.30F
+                                ? -0.8F
+                                : 0.0F;
           std::mt19937 box_random(static_cast<unsigned>(shelf * 2 + box + 17));
-          value = static_cast<float>(mean + contrast * (0.6 * shade(box_random) + gap) + 0.5 * contrast * detail);
+          value = static_cast<float>(mean + contrast * (0.6 * shade(box_random) + gap) +
+                                     0.5 * contrast * detail);
         }
         at(r, c) = value;
       }
@@ -139,7 +152,9 @@ Texture make_texture(const fs::path& file, const std::string& name, const YAML::
       fail_at(file, node["image"], fmt::format("texture image {} does not exist", image.string()));
     }
     const cv::Mat grey = cv::imread(image.string(), cv::IMREAD_GRAYSCALE);
-    if (grey.empty()) fail_at(file, node["image"], fmt::format("{} is not an image OpenCV can read", image.string()));
+    if (grey.empty())
+      fail_at(file, node["image"],
+              fmt::format("{} is not an image OpenCV can read", image.string()));
     cv::Mat resized;
     cv::resize(grey, resized, cv::Size(kTextureSize, kTextureSize), 0, 0,
                grey.cols >= kTextureSize ? cv::INTER_AREA : cv::INTER_CUBIC);
@@ -150,7 +165,8 @@ Texture make_texture(const fs::path& file, const std::string& name, const YAML::
     fail_at(file, node, fmt::format("texture '{}' needs 'image' or 'procedural'", name));
   }
   const double size_m = read_key<double>(file, node, "size_m", 2.0);
-  if (!(size_m > 0.0) || !std::isfinite(size_m)) fail_at(file, node["size_m"], "size_m must be positive");
+  if (!(size_m > 0.0) || !std::isfinite(size_m))
+    fail_at(file, node["size_m"], "size_m must be positive");
   Texture texture;
   texture.name = name;
   texture.size_log2 = kTextureLog2;
@@ -163,8 +179,9 @@ Texture make_texture(const fs::path& file, const std::string& name, const YAML::
     cv::Mat half(size / 2, size / 2, CV_32FC1);
     for (int r = 0; r < size / 2; ++r)
       for (int c = 0; c < size / 2; ++c)
-        half.at<float>(r, c) = 0.25F * (tile.at<float>(2 * r, 2 * c) + tile.at<float>(2 * r + 1, 2 * c) +
-                                        tile.at<float>(2 * r, 2 * c + 1) + tile.at<float>(2 * r + 1, 2 * c + 1));
+        half.at<float>(r, c) =
+            0.25F * (tile.at<float>(2 * r, 2 * c) + tile.at<float>(2 * r + 1, 2 * c) +
+                     tile.at<float>(2 * r, 2 * c + 1) + tile.at<float>(2 * r + 1, 2 * c + 1));
     tile = half;
   }
   return texture;
@@ -206,10 +223,12 @@ World load_world(const fs::path& file) {
   world.floor_texture = texture_of(root, "floor_texture");
   world.ceiling_texture = texture_of(root, "ceiling_texture");
   const YAML::Node obstacle = root["obstacle"];
-  if (!obstacle || !obstacle.IsMap()) fail_at(file, root, "missing 'obstacle: {height_m, texture}'");
+  if (!obstacle || !obstacle.IsMap())
+    fail_at(file, root, "missing 'obstacle: {height_m, texture}'");
   const auto obstacle_height = read_key<double>(file, obstacle, "height_m");
   const auto obstacle_texture = texture_of(obstacle, "texture");
-  world.outside_texture = root["outside_texture"] ? texture_of(root, "outside_texture") : obstacle_texture;
+  world.outside_texture =
+      root["outside_texture"] ? texture_of(root, "outside_texture") : obstacle_texture;
 
   struct Region {
     double x0, x1, z0, z1, height;
@@ -218,8 +237,9 @@ World load_world(const fs::path& file) {
   std::vector<Region> regions;
   auto check_height = [&](const YAML::Node& node, double height) {
     if (!(height > 0.0) || height > world.ceiling_height_m) {
-      fail_at(file, node, fmt::format("height_m must be in (0, ceiling_height_m = {}] m, got {}",
-                                      world.ceiling_height_m, height));
+      fail_at(file, node,
+              fmt::format("height_m must be in (0, ceiling_height_m = {}] m, got {}",
+                          world.ceiling_height_m, height));
     }
   };
   check_height(obstacle["height_m"], obstacle_height);

@@ -39,8 +39,8 @@ struct Texture {
 ///
 /// Unknown map cells count as blocked: the world is closed.
 struct World {
-  OccupancyGrid grid;                  ///< The map itself, as map_server publishes it.
-  std::vector<float> cell_height_m;    ///< 0 for free cells.
+  OccupancyGrid grid;                ///< The map itself, as map_server publishes it.
+  std::vector<float> cell_height_m;  ///< 0 for free cells.
   std::vector<std::uint16_t> cell_texture;
   double ceiling_height_m = 8.0;
   std::uint16_t floor_texture = 0;

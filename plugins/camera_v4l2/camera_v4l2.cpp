@@ -69,11 +69,12 @@ class CameraV4l2 final : public omniflow::Node {
     } catch (const std::exception& e) {
       return omniflow::Status::error(e.what());
     }
-    if (calibration_.width_px != settings_.width_px || calibration_.height_px != settings_.height_px) {
-      return omniflow::Status::error(fmt::format(
-          "the calibration {} is for {}x{} images, but the capture size is {}x{}",
-          p.get_path("calibration"), calibration_.width_px, calibration_.height_px,
-          settings_.width_px, settings_.height_px));
+    if (calibration_.width_px != settings_.width_px ||
+        calibration_.height_px != settings_.height_px) {
+      return omniflow::Status::error(
+          fmt::format("the calibration {} is for {}x{} images, but the capture size is {}x{}",
+                      p.get_path("calibration"), calibration_.width_px, calibration_.height_px,
+                      settings_.width_px, settings_.height_px));
     }
     image_out_ = context.output<omniflow::Image>("image");
     dropped_out_ = context.output<omniflow::Scalar>("dropped");
@@ -97,7 +98,8 @@ class CameraV4l2 final : public omniflow::Node {
     // offset with the least scheduling latency in it.
     clock_offset_ns_ = std::min(clock_offset_ns_, monotonic_ns() - context.time_ns);
     if (capture_->failed()) {
-      return omniflow::Status::error(fmt::format("{}: the camera stopped delivering frames (unplugged?)", settings_.device));
+      return omniflow::Status::error(
+          fmt::format("{}: the camera stopped delivering frames (unplugged?)", settings_.device));
     }
     omniflow::drivers::CapturedFrame* frame = capture_->take();
     if (frame == nullptr) return omniflow::Status::ok();
@@ -115,7 +117,8 @@ class CameraV4l2 final : public omniflow::Node {
     undistorter_->apply(frame->grey, target);
     if (dropped_out_ && capture_->dropped() != last_dropped_) {
       last_dropped_ = capture_->dropped();
-      dropped_out_.write() = {{context.time_ns, static_cast<std::uint32_t>(last_dropped_), omniflow::Frame::kUnspecified},
+      dropped_out_.write() = {{context.time_ns, static_cast<std::uint32_t>(last_dropped_),
+                               omniflow::Frame::kUnspecified},
                               static_cast<double>(last_dropped_)};
     }
     return omniflow::Status::ok();
@@ -145,4 +148,5 @@ class CameraV4l2 final : public omniflow::Node {
 }  // namespace
 
 OMNIFLOW_PLUGIN(CameraV4l2, "camera_v4l2", "1.0.0",
-                "Real camera through V4L2: capture thread, newest frame, undistorted", kParams, kPorts)
+                "Real camera through V4L2: capture thread, newest frame, undistorted", kParams,
+                kPorts)

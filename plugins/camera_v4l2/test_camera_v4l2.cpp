@@ -1,7 +1,7 @@
 // camera_v4l2 in a graph on a machine with no camera: each error at start() says which. The
 // capture hand-off and its drop counting are tested in drivers/camera/test_camera_driver.cpp.
-#include <catch2/catch.hpp>
 #include <fmt/format.h>
+#include <catch2/catch.hpp>
 
 #include "graph_harness.hpp"
 
@@ -34,6 +34,7 @@ TEST_CASE("camera_v4l2: a missing device, a file and a non-V4L2 device fail at s
 TEST_CASE("camera_v4l2: a calibration for another size is refused at configure") {
   CHECK_THAT(omniflow::testing::run_graph(graph("/dev/video97", "tum_fr1.yaml")).error,
              Catch::Contains("is for 640x480 images, but the capture size is 752x480"));
-  CHECK_THAT(omniflow::testing::check_graph(graph("/dev/video0", "prototype.yaml", ", pixel_format: RGB3")),
+  CHECK_THAT(omniflow::testing::check_graph(
+                 graph("/dev/video0", "prototype.yaml", ", pixel_format: RGB3")),
              Catch::Contains("pixel_format"));
 }
