@@ -33,7 +33,8 @@ using Clock = std::chrono::steady_clock;
 
 double percentile(std::vector<double> values, double p) {
   std::sort(values.begin(), values.end());
-  const auto index = static_cast<std::size_t>(std::ceil(p * static_cast<double>(values.size()))) - 1;
+  const auto index =
+      static_cast<std::size_t>(std::ceil(p * static_cast<double>(values.size()))) - 1;
   return values[std::min(index, values.size() - 1)];
 }
 
@@ -42,11 +43,14 @@ struct Pose {
 };
 
 /// Seeded poses at least 0.4 m from every obstacle: where the robot can be.
-std::vector<Pose> free_poses(const omniflow::camera_sim::World& world, int count, std::uint64_t seed) {
+std::vector<Pose> free_poses(const omniflow::camera_sim::World& world, int count,
+                             std::uint64_t seed) {
   const auto& g = world.grid;
   std::mt19937_64 random(seed);
-  std::uniform_real_distribution<double> x(g.origin_x_m, g.origin_x_m + g.width_cells * g.resolution_m);
-  std::uniform_real_distribution<double> z(g.origin_z_m, g.origin_z_m + g.height_cells * g.resolution_m);
+  std::uniform_real_distribution<double> x(g.origin_x_m,
+                                           g.origin_x_m + g.width_cells * g.resolution_m);
+  std::uniform_real_distribution<double> z(g.origin_z_m,
+                                           g.origin_z_m + g.height_cells * g.resolution_m);
   std::uniform_real_distribution<double> heading(-M_PI, M_PI);
   auto clear = [&](double px, double pz) {
     const int reach = static_cast<int>(std::ceil(0.4 / g.resolution_m));
@@ -55,8 +59,12 @@ std::vector<Pose> free_poses(const omniflow::camera_sim::World& world, int count
     for (int dr = -reach; dr <= reach; ++dr)
       for (int dc = -reach; dc <= reach; ++dc) {
         const int cc = c + dc, rr = r + dr;
-        if (cc < 0 || rr < 0 || cc >= static_cast<int>(g.width_cells) || rr >= static_cast<int>(g.height_cells)) return false;
-        if (g.cells[static_cast<std::size_t>(rr) * g.width_cells + cc] != omniflow::OccupancyGrid::kFree) return false;
+        if (cc < 0 || rr < 0 || cc >= static_cast<int>(g.width_cells) ||
+            rr >= static_cast<int>(g.height_cells))
+          return false;
+        if (g.cells[static_cast<std::size_t>(rr) * g.width_cells + cc] !=
+            omniflow::OccupancyGrid::kFree)
+          return false;
       }
     return true;
   };
@@ -71,16 +79,19 @@ std::vector<Pose> free_poses(const omniflow::camera_sim::World& world, int count
 void bench_rendering(const fs::path& world_file, int frames) {
   const auto world = omniflow::camera_sim::load_world(world_file);
   const auto poses = free_poses(world, frames, 1);
-  fmt::print("camera_sim rendering, {} seeded poses in {}, one core, radiance + depth + sensor effects\n",
-             frames, world_file.filename().string());
-  fmt::print("| resolution | horizontal FOV | render p50 | render p99 | with sensor effects p50 | p99 |\n");
+  fmt::print(
+      "camera_sim rendering, {} seeded poses in {}, one core, radiance + depth + sensor effects\n",
+      frames, world_file.filename().string());
+  fmt::print(
+      "| resolution | horizontal FOV | render p50 | render p99 | with sensor effects p50 | p99 "
+      "|\n");
   fmt::print("|---|---|---|---|---|---|\n");
   struct Case {
     int width, height;
     double fov_deg;
   };
-  for (const Case& c : {Case{320, 240, 90}, Case{640, 480, 60}, Case{640, 480, 90}, Case{640, 480, 120},
-                        Case{752, 480, 90}, Case{1280, 720, 90}}) {
+  for (const Case& c : {Case{320, 240, 90}, Case{640, 480, 60}, Case{640, 480, 90},
+                        Case{640, 480, 120}, Case{752, 480, 90}, Case{1280, 720, 90}}) {
     omniflow::camera_sim::CameraModel camera;
     camera.width_px = c.width;
     camera.height_px = c.height;
@@ -103,8 +114,8 @@ void bench_rendering(const fs::path& world_file, int frames) {
       render_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
       total_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
     }
-    fmt::print("| {}x{} | {:.0f} deg | {:.2f} ms | {:.2f} ms | {:.2f} ms | {:.2f} ms |\n", c.width, c.height,
-               c.fov_deg, percentile(render_ms, 0.5), percentile(render_ms, 0.99),
+    fmt::print("| {}x{} | {:.0f} deg | {:.2f} ms | {:.2f} ms | {:.2f} ms | {:.2f} ms |\n", c.width,
+               c.height, c.fov_deg, percentile(render_ms, 0.5), percentile(render_ms, 0.99),
                percentile(total_ms, 0.5), percentile(total_ms, 0.99));
   }
 }
@@ -119,12 +130,14 @@ void bench_sequence(const std::string& name, const fs::path& folder, const fs::p
   const omniflow::drivers::Undistorter undistorter(cal);
   std::vector<fs::path> files;
   for (const auto& entry : fs::recursive_directory_iterator(folder))
-    if (entry.path().extension() == ".png" && entry.path().string().find("image_r") == std::string::npos)
+    if (entry.path().extension() == ".png" &&
+        entry.path().string().find("image_r") == std::string::npos)
       files.push_back(entry.path());
   std::sort(files.begin(), files.end());
   cv::Mat out;
   const auto t0 = Clock::now();
-  for (const auto& file : files) undistorter.apply(cv::imread(file.string(), cv::IMREAD_GRAYSCALE), out);
+  for (const auto& file : files)
+    undistorter.apply(cv::imread(file.string(), cv::IMREAD_GRAYSCALE), out);
   const double decode_s = std::chrono::duration<double>(Clock::now() - t0).count();
 
   // The node in a graph, one frame per release, as fast as simulated time allows.
@@ -135,7 +148,8 @@ nodes:
      params: {{path: "{}", calibration: "{}", timing: rate}}}}
 )",
                                        folder.string(), calibration.string());
-  const fs::path file = fs::temp_directory_path() / fmt::format("omniflow-bench-camera-{}.yaml", getpid());
+  const fs::path file =
+      fs::temp_directory_path() / fmt::format("omniflow-bench-camera-{}.yaml", getpid());
   std::ofstream(file) << yaml;
   omniflow::Diagnostics diagnostics;
   auto loaded = omniflow::load_graph(file.string(), {}, diagnostics);
@@ -168,11 +182,15 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   bench_rendering(world, frames);
   fmt::print("\ncamera_sequence playback from disk with undistortion (PNG decode + remap)\n");
-  fmt::print("| sequence | size | decode + undistort, one thread | the node in a graph (read-ahead thread) |\n");
+  fmt::print(
+      "| sequence | size | decode + undistort, one thread | the node in a graph (read-ahead "
+      "thread) |\n");
   fmt::print("|---|---|---|---|\n");
   const fs::path cameras = fs::path(OMNIFLOW_SOURCE_DIR) / "config" / "cameras";
-  bench_sequence("TUM fr1_rpy (200)", fs::path(shared) / "tum_fr1_rpy_200", cameras / "tum_fr1.yaml");
-  bench_sequence("EuRoC V1_01 (95)", fs::path(shared) / "euroc_v101_95", cameras / "euroc_cam0.yaml");
+  bench_sequence("TUM fr1_rpy (200)", fs::path(shared) / "tum_fr1_rpy_200",
+                 cameras / "tum_fr1.yaml");
+  bench_sequence("EuRoC V1_01 (95)", fs::path(shared) / "euroc_v101_95",
+                 cameras / "euroc_cam0.yaml");
   bench_sequence("KITTI 06 (51)", fs::path(shared) / "kitti06_51_stereo", cameras / "kitti06.yaml");
   return 0;
 }

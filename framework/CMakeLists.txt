@@ -17,18 +17,22 @@ add_library(omniflow_framework STATIC
   src/recorder.cpp
   src/replay.cpp
   src/plugin_registry.cpp
-  src/scheduler.cpp)
+  src/scheduler.cpp
+  src/trajectory_eval.cpp)
 find_package(Boost 1.74 REQUIRED)  # header-only Boost.CRC for MCAP
 find_package(zstd 1.4 REQUIRED CONFIG)  # MCAP chunk compression (libzstd-dev)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)  # trajectory alignment (Umeyama)
 target_link_libraries(omniflow_framework
-  PUBLIC omniflow_plugin_api yaml-cpp fmt::fmt Threads::Threads ${CMAKE_DL_LIBS}
+  PUBLIC omniflow_plugin_api yaml-cpp fmt::fmt Threads::Threads Eigen3::Eigen ${CMAKE_DL_LIBS}
   PRIVATE Boost::headers zstd::libzstd_shared
   PRIVATE omniflow_warnings)
 target_compile_definitions(omniflow_framework PRIVATE
   OMNIFLOW_BUILD_PLUGIN_DIR="${OMNIFLOW_PLUGIN_OUTPUT_DIR}"
   OMNIFLOW_INSTALL_PLUGIN_DIR="${OMNIFLOW_PLUGIN_INSTALL_DIR}")
 
-add_executable(omniflow cli/main.cpp cli/log_commands.cpp)
-target_link_libraries(omniflow PRIVATE omniflow_framework CLI11::CLI11 omniflow_warnings)
+omniflow_find_opencv(core imgproc imgcodecs)
+add_executable(omniflow cli/main.cpp cli/log_commands.cpp cli/eval_traj.cpp)
+target_link_libraries(omniflow PRIVATE omniflow_framework CLI11::CLI11 omniflow_warnings
+  omniflow::opencv_core omniflow::opencv_imgproc omniflow::opencv_imgcodecs)
 set_target_properties(omniflow PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 install(TARGETS omniflow RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -14,6 +14,7 @@
 #include <fmt/ranges.h>
 #include <CLI/CLI.hpp>
 
+#include "eval_traj.hpp"
 #include "log_commands.hpp"
 #include "omniflow/graph.hpp"
 #include "omniflow/recorder.hpp"
@@ -461,7 +462,8 @@ int main(int argc, char** argv) {
       "Exit codes: 0 success (including a clean stop on Ctrl-C/SIGTERM), 1 the run failed "
       "(a node failed, or a deadline-miss policy stopped it), 2 usage error, 3 the graph is "
       "invalid, 4 internal error, 5 the log is incomplete or damaged (what was readable is "
-      "shown), 6 replay --verify found a difference.");
+      "shown), 6 replay --verify found a difference. eval-traj: 1 the ATE is above --max-ate, 2 an "
+      "input file is not a trajectory.");
 
   std::string graph_file;
   std::vector<std::string> sets;
@@ -536,6 +538,23 @@ int main(int argc, char** argv) {
   replay->add_flag("--verify", verify,
                    "Compare every recomputed message with the recording, bit for bit");
 
+  auto* eval = app.add_subcommand(
+      "eval-traj", "An estimated trajectory against its ground truth (TUM format): ATE and RPE");
+  cli::EvalTrajOptions eval_options;
+  eval->add_option("estimate", eval_options.estimate, "Estimated trajectory (TUM format)")
+      ->required();
+  eval->add_option("ground_truth", eval_options.ground_truth, "Ground truth (TUM format)")
+      ->required();
+  eval->add_option("--align", eval_options.align,
+                   "se3 (default), sim3 (monocular: finds the scale) or none")
+      ->check(CLI::IsMember({"se3", "sim3", "none"}));
+  eval->add_option("--max-dt", eval_options.max_dt_s,
+                   "Largest time difference of an associated pair, s")
+      ->check(CLI::Range(0.0, 10.0));
+  eval->add_option("--plot", eval_options.plot, "Draw both trajectories from above into this PNG");
+  eval->add_option("--max-ate", eval_options.max_ate_m, "Exit 1 when the ATE RMSE is above this, m")
+      ->check(CLI::NonNegativeNumber);
+
   auto* idl = app.add_subcommand("idl", "Print the OMG IDL of every message type (for DDS)");
   auto* version = app.add_subcommand("version", "Print the version");
 
@@ -555,6 +574,7 @@ int main(int argc, char** argv) {
       fmt::print("{}", message_types_idl());
       return kExitOk;
     }
+    if (*eval) return cli::eval_traj(eval_options);
     if (*replay) return command_replay(replay_log, graph_file, overrides, verify);
     if (*log_export) return cli::log_export(log_file, export_channel, export_tum, export_output);
     if (*check) return command_check(graph_file, overrides);
