@@ -11,7 +11,7 @@ struct EvalTrajOptions {
   std::string ground_truth;
   std::string align = "se3";  ///< se3, sim3 or none.
   double max_dt_s = 0.02;
-  std::string plot;                ///< PNG path, or empty.
+  std::string plot;                 ///< PNG path, or empty.
   std::optional<double> max_ate_m;  ///< Exit 1 when the ATE RMSE exceeds it.
 };
 

@@ -31,7 +31,8 @@ double number(const std::filesystem::path& file, int line, const std::string& te
 double rms(const std::vector<double>& values) {
   if (values.empty()) return 0.0;
   double sum = 0.0;
-  for (double v : values) sum += v * v;
+  for (double v : values)
+    sum += v * v;
   return std::sqrt(sum / static_cast<double>(values.size()));
 }
 
@@ -51,9 +52,13 @@ double angle_deg(const Eigen::Matrix3d& rotation) {
 
 std::vector<StampedPose> read_tum_trajectory(const std::filesystem::path& file) {
   std::error_code error;
-  if (std::filesystem::is_directory(file, error)) fail(file, 0, "is a directory, not a trajectory file");
+  if (std::filesystem::is_directory(file, error))
+    fail(file, 0, "is a directory, not a trajectory file");
   std::ifstream in(file);
-  if (!in) fail(file, 0, std::filesystem::exists(file, error) ? "cannot read it (permission denied?)" : "no such file");
+  if (!in)
+    fail(file, 0,
+         std::filesystem::exists(file, error) ? "cannot read it (permission denied?)"
+                                              : "no such file");
   std::vector<StampedPose> poses;
   std::string text;
   for (int line = 1; std::getline(in, text); ++line) {
@@ -62,13 +67,16 @@ std::vector<StampedPose> read_tum_trajectory(const std::filesystem::path& file) 
     if (first == std::string::npos || text[first] == '#') continue;
     std::istringstream fields_in(text);
     std::vector<std::string> fields;
-    for (std::string field; fields_in >> field;) fields.push_back(field);
+    for (std::string field; fields_in >> field;)
+      fields.push_back(field);
     if (fields.size() != 8) {
-      fail(file, line, fmt::format("expected 'timestamp tx ty tz qx qy qz qw', got {} fields", fields.size()));
+      fail(file, line,
+           fmt::format("expected 'timestamp tx ty tz qx qy qz qw', got {} fields", fields.size()));
     }
     StampedPose pose;
     pose.time_s = number(file, line, fields[0]);
-    pose.position = {number(file, line, fields[1]), number(file, line, fields[2]), number(file, line, fields[3])};
+    pose.position = {number(file, line, fields[1]), number(file, line, fields[2]),
+                     number(file, line, fields[3])};
     const Eigen::Quaterniond q(number(file, line, fields[7]), number(file, line, fields[4]),
                                number(file, line, fields[5]), number(file, line, fields[6]));
     if (std::abs(q.norm() - 1.0) > 1e-3) {
@@ -96,8 +104,9 @@ TrajectoryErrors evaluate_trajectory(const std::vector<StampedPose>& estimate,
   std::vector<bool> used(ground_truth.size(), false);
   for (std::size_t i = 0; i < estimate.size(); ++i) {
     const double t = estimate[i].time_s;
-    const auto after = std::lower_bound(ground_truth.begin(), ground_truth.end(), t,
-                                        [](const StampedPose& p, double time) { return p.time_s < time; });
+    const auto after =
+        std::lower_bound(ground_truth.begin(), ground_truth.end(), t,
+                         [](const StampedPose& p, double time) { return p.time_s < time; });
     std::size_t best = ground_truth.size();
     double best_dt = max_dt_s;
     for (auto it : {after, after == ground_truth.begin() ? ground_truth.end() : after - 1}) {
@@ -125,19 +134,23 @@ TrajectoryErrors evaluate_trajectory(const std::vector<StampedPose>& estimate,
   }
   if (alignment != Alignment::kNone) {
     out.transform = Eigen::umeyama(source, target, alignment == Alignment::kSim3);
-    out.scale = alignment == Alignment::kSim3 ? std::cbrt(out.transform.topLeftCorner<3, 3>().determinant()) : 1.0;
+    out.scale = alignment == Alignment::kSim3
+                    ? std::cbrt(out.transform.topLeftCorner<3, 3>().determinant())
+                    : 1.0;
   }
   const Eigen::Matrix3d scaled_rotation = out.transform.topLeftCorner<3, 3>();
   const Eigen::Vector3d shift = out.transform.topRightCorner<3, 1>();
   std::vector<double> errors;
   for (std::size_t k = 0; k < matches.size(); ++k) {
-    const Eigen::Vector3d aligned = scaled_rotation * source.col(static_cast<Eigen::Index>(k)) + shift;
+    const Eigen::Vector3d aligned =
+        scaled_rotation * source.col(static_cast<Eigen::Index>(k)) + shift;
     const Eigen::Vector3d truth = target.col(static_cast<Eigen::Index>(k));
     errors.push_back((aligned - truth).norm());
     out.pairs.emplace_back(truth, aligned);
   }
   out.ate_rmse_m = rms(errors);
-  out.ate_mean_m = std::accumulate(errors.begin(), errors.end(), 0.0) / static_cast<double>(errors.size());
+  out.ate_mean_m =
+      std::accumulate(errors.begin(), errors.end(), 0.0) / static_cast<double>(errors.size());
   out.ate_max_m = *std::max_element(errors.begin(), errors.end());
   std::vector<double> sorted = errors;
   std::sort(sorted.begin(), sorted.end());
@@ -154,8 +167,8 @@ TrajectoryErrors evaluate_trajectory(const std::vector<StampedPose>& estimate,
     ea.translation() *= out.scale;
     eb.translation() *= out.scale;
     const Eigen::Isometry3d estimated = ea.inverse() * eb;
-    const Eigen::Isometry3d truth =
-        as_isometry(ground_truth[matches[a].second]).inverse() * as_isometry(ground_truth[matches[b].second]);
+    const Eigen::Isometry3d truth = as_isometry(ground_truth[matches[a].second]).inverse() *
+                                    as_isometry(ground_truth[matches[b].second]);
     const Eigen::Isometry3d e = truth.inverse() * estimated;
     translation.push_back(e.translation().norm());
     rotation.push_back(angle_deg(e.linear()));
@@ -163,15 +176,19 @@ TrajectoryErrors evaluate_trajectory(const std::vector<StampedPose>& estimate,
   std::vector<double> second_t, second_r, metre_t, metre_r;
   std::vector<double> path(matches.size(), 0.0);  // ground-truth path length to each match
   for (std::size_t k = 1; k < matches.size(); ++k)
-    path[k] = path[k - 1] + (target.col(static_cast<Eigen::Index>(k)) - target.col(static_cast<Eigen::Index>(k - 1))).norm();
+    path[k] = path[k - 1] + (target.col(static_cast<Eigen::Index>(k)) -
+                             target.col(static_cast<Eigen::Index>(k - 1)))
+                                .norm();
   std::size_t j_time = 0, j_path = 0;
   for (std::size_t i = 0; i < matches.size(); ++i) {
     const double t = estimate[matches[i].first].time_s;
     j_time = std::max(j_time, i);
-    while (j_time < matches.size() && estimate[matches[j_time].first].time_s < t + 1.0 - 1e-9) ++j_time;
+    while (j_time < matches.size() && estimate[matches[j_time].first].time_s < t + 1.0 - 1e-9)
+      ++j_time;
     if (j_time < matches.size()) relative_error(i, j_time, second_t, second_r);
     j_path = std::max(j_path, i);
-    while (j_path < matches.size() && path[j_path] < path[i] + 1.0 - 1e-9) ++j_path;
+    while (j_path < matches.size() && path[j_path] < path[i] + 1.0 - 1e-9)
+      ++j_path;
     if (j_path < matches.size()) relative_error(i, j_path, metre_t, metre_r);
   }
   out.rpe_second_pairs = second_t.size();

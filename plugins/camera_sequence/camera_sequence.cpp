@@ -170,8 +170,8 @@ class CameraSequence final : public omniflow::Node {
     fmt::print("camera_sequence: {} frames of {} ({}){}\n", emitted_, sequence_.root.string(),
                sequence::to_string(sequence_.format),
                stalls_ == 0 ? std::string()
-                            : fmt::format("; {} of them were not read ahead in time and the "
-                                          "graph waited (simulated time outruns the disk)",
+                            : fmt::format("; the graph waited for the disk at {} of them "
+                                          "(simulated time runs as fast as frames load)",
                                           stalls_));
     return omniflow::Status::ok();
   }

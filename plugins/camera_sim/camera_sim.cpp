@@ -47,6 +47,9 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"frame_rate_hz", ParamType::kDouble, "Hz", "60", 0, 1000, nullptr,
      "Frames per second: frame k at the first release at or after k / frame_rate_hz (the node's "
      "rate_hz must be at least this); 0: a frame at every release"},
+    {"publish_depth", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "Publish the depth image (1.2 MB a frame at 640x480: leave it off when nothing reads it "
+     "and the run is recorded)"},
     {"camera_id", ParamType::kInt, "", "0", 0, 65535, nullptr, "Id written into every image"},
 };
 
@@ -95,6 +98,7 @@ class CameraSim final : public omniflow::Node {
     blur_samples_ = static_cast<int>(p.get_int("motion_blur_samples"));
     exposure_s_ = p.get_double("exposure_s");
     camera_id_ = static_cast<std::uint32_t>(p.get_int("camera_id"));
+    publish_depth_ = p.get_bool("publish_depth");
     const auto pixels = static_cast<std::size_t>(camera.width_px) * camera.height_px;
     radiance_.assign(pixels, 0.0F);
     if (blur_samples_ > 1) {
@@ -140,7 +144,7 @@ class CameraSim final : public omniflow::Node {
     const omniflow::PinholeIntrinsics intrinsics{camera.fx_px, camera.fy_px, camera.cx_px,
                                                  camera.cy_px};
 
-    omniflow::Image& depth = depth_out_ ? depth_out_.write() : depth_scratch_image_;
+    omniflow::Image& depth = publish_depth_ ? depth_out_.write() : depth_scratch_image_;
     fill_header(depth, header, width, height, width * 4, omniflow::PixelFormat::kDepth32F,
                 intrinsics);
     depth.data.resize(pixels * sizeof(float));
@@ -210,6 +214,7 @@ class CameraSim final : public omniflow::Node {
   double frame_rate_hz_ = 60.0;
   std::uint64_t frames_ = 0;
   std::uint32_t camera_id_ = 0;
+  bool publish_depth_ = true;
   omniflow::PlanarPose previous_pose_;
   bool has_previous_pose_ = false;
   omniflow::Input<omniflow::PlanarPose> pose_in_;
