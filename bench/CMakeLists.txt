@@ -1,4 +1,5 @@
 # Benchmarks print figures; none of them is a test.
+omniflow_find_opencv(core imgproc imgcodecs)
 add_executable(omniflow-bench-scheduler scheduler_bench.cpp)
 target_link_libraries(omniflow-bench-scheduler PRIVATE omniflow_framework CLI11::CLI11 omniflow_warnings)
 set_target_properties(omniflow-bench-scheduler PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -12,7 +13,7 @@ set_target_properties(omniflow-bench-planner PROPERTIES RUNTIME_OUTPUT_DIRECTORY
 
 add_executable(omniflow-bench-camera camera_bench.cpp)
 target_link_libraries(omniflow-bench-camera PRIVATE omniflow_framework omniflow_warehouse_renderer
-  omniflow_camera_driver omniflow::opencv_core omniflow::opencv_imgcodecs CLI11::CLI11 fmt::fmt omniflow_warnings)
+  omniflow_camera_driver omniflow::opencv_core omniflow::opencv_imgproc omniflow::opencv_imgcodecs CLI11::CLI11 fmt::fmt omniflow_warnings)
 target_compile_definitions(omniflow-bench-camera PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 set_target_properties(omniflow-bench-camera PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 add_dependencies(omniflow-bench-camera omniflow_camera_sequence)

@@ -18,6 +18,7 @@
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "omniflow/drivers/camera_calibration.hpp"
 #include "omniflow/graph.hpp"
@@ -169,6 +170,27 @@ nodes:
              frames / decode_s, frames / node_s);
 }
 
+/// One frame from the aisle between the first two racks, looking west, and its depth in
+/// false colour (0-15 m), side by side: the picture in plugins/camera_sim/README.md.
+void save_frame(const fs::path& world_file, const std::string& file) {
+  const auto world = omniflow::camera_sim::load_world(world_file);
+  omniflow::camera_sim::CameraModel camera;  // the defaults: 640x480, 90 degrees, 0.3 m
+  omniflow::camera_sim::Renderer renderer(world, camera);
+  const omniflow::camera_sim::SensorEffects sensor(camera, {});
+  cv::Mat radiance(camera.height_px, camera.width_px, CV_32FC1),
+      depth(camera.height_px, camera.width_px, CV_32FC1);
+  cv::Mat image(camera.height_px, camera.width_px, CV_8UC1);
+  renderer.render(12.0, 5.25, 2.9, radiance.ptr<float>(), depth.ptr<float>());
+  sensor.apply(radiance.ptr<float>(), 0, 0, image.ptr<std::uint8_t>());
+  cv::Mat depth8, depth_colour, grey_colour, both;
+  depth.convertTo(depth8, CV_8UC1, 255.0 / 15.0);
+  cv::applyColorMap(depth8, depth_colour, cv::COLORMAP_TURBO);
+  cv::cvtColor(image, grey_colour, cv::COLOR_GRAY2BGR);
+  cv::hconcat(grey_colour, depth_colour, both);
+  cv::imwrite(file, both);
+  fmt::print("wrote {}\n", file);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -179,7 +201,10 @@ int main(int argc, char** argv) {
   app.add_option("--frames", frames, "Rendered frames per row")->check(CLI::Range(10, 100000));
   app.add_option("--world", world, "World file")->check(CLI::ExistingFile);
   app.add_option("--data", shared, "The shared data folder (sequences)");
+  std::string frame_file;
+  app.add_option("--save-frame", frame_file, "Also write one frame and its depth to this PNG");
   CLI11_PARSE(app, argc, argv);
+  if (!frame_file.empty()) save_frame(world, frame_file);
   bench_rendering(world, frames);
   fmt::print("\ncamera_sequence playback from disk with undistortion (PNG decode + remap)\n");
   fmt::print(

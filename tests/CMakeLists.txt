@@ -67,3 +67,8 @@ foreach(graph ${shipped_graphs})
   get_filename_component(graph_name ${graph} NAME_WE)
   add_test(NAME "shipped graph checks: ${graph_name}" COMMAND omniflow check ${graph})
 endforeach()
+
+# Plugin READMEs: their ports and parameters tables are what the plugins declare.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME "plugin READMEs match the declarations"
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/update-plugin-docs --check $<TARGET_FILE:omniflow>)

@@ -3,8 +3,8 @@
 // its sequence to the end.
 #include <filesystem>
 
-#include <catch2/catch.hpp>
 #include <fmt/format.h>
+#include <catch2/catch.hpp>
 
 #include "graph_harness.hpp"
 
@@ -17,9 +17,10 @@ const std::filesystem::path kSource(OMNIFLOW_SOURCE_DIR);
 TEST_CASE("warehouse_camera_sim: 60 Hz images recorded, replayed bit for bit") {
   const auto log = omniflow::testing::make_temp_dir("camera-replay") / "camera.mcap";
   std::string out;
-  REQUIRE(run_cli(fmt::format("run -q {} --duration 3 --set mission.report_png=\"''\" --record {}",
-                              (kSource / "graphs/warehouse_camera_sim.yaml").string(), log.string()),
-                  out) == 0);
+  REQUIRE(
+      run_cli(fmt::format("run -q {} --duration 3 --set mission.report_png=\"''\" --record {}",
+                          (kSource / "graphs/warehouse_camera_sim.yaml").string(), log.string()),
+              out) == 0);
   REQUIRE(run_cli("log info " + log.string(), out) == 0);
   INFO(out);
   // 3 s at 60 Hz: frames at the first millisecond at or after k / 60 s, k = 0..179.
@@ -29,7 +30,10 @@ TEST_CASE("warehouse_camera_sim: 60 Hz images recorded, replayed bit for bit") {
   CHECK_THAT(out, Contains("0 differ"));
   // The camera is recomputed, not copied: a different noise level shows at the first frame.
   CHECK(run_cli("replay " + log.string() + " --verify --set camera.noise_stddev=3", out) == 6);
-  CHECK_THAT(out, Contains("first divergence: node 'camera', port 'image', at 0.001 s"));  // visible 1 ms after its pose
+  CHECK_THAT(
+      out,
+      Contains("first divergence: node 'camera', port 'image', at 0.001 s"));  // visible 1 ms after
+                                                                               // its pose
 }
 
 TEST_CASE("camera_sequence.yaml plays the TUM clip to its end") {

@@ -134,9 +134,54 @@ void print_plugin(const LoadedPlugin& plugin) {
   }
 }
 
-int command_plugins(const std::vector<std::string>& extra_path) {
+/// A Markdown table cell: pipes escaped, so "a|b" choices do not split the cell.
+std::string cell(std::string_view text) {
+  std::string out;
+  for (char c : text) {
+    if (c == '|') out += '\\';
+    out += c;
+  }
+  return out;
+}
+
+/// The ports and parameters tables of a plugin's README, as its descriptor declares them.
+void print_plugin_markdown(const LoadedPlugin& plugin) {
+  const PluginDescriptor& d = *plugin.descriptor;
+  fmt::print("| port | direction | type | what |\n|---|---|---|---|\n");
+  for (std::size_t i = 0; i < d.port_count; ++i) {
+    const PortDecl& port = d.ports[i];
+    const char* direction = port.direction == PortDirection::kOutput ? "output"
+                            : port.required                          ? "input, required"
+                                                                     : "input, optional";
+    fmt::print("| `{}` | {} | `{}` | {} |\n", port.name, direction, port.type_name, cell(port.doc));
+  }
+  if (d.param_count == 0) return;
+  fmt::print("\n| parameter | type | unit | default | range | what |\n|---|---|---|---|---|---|\n");
+  for (std::size_t i = 0; i < d.param_count; ++i) {
+    const ParamDecl& p = d.params[i];
+    std::string range;
+    if ((p.type == ParamType::kInt || p.type == ParamType::kDouble) &&
+        (p.min > -1e300 || p.max < 1e300))
+      range = fmt::format("[{:g}, {:g}]", p.min, p.max);
+    if (p.choices != nullptr) range = cell(p.choices);
+    fmt::print(
+        "| `{}` | {} | {} | {} | {} | {} |\n", p.name, to_string(p.type), *p.unit ? p.unit : "",
+        p.default_value ? fmt::format("`{}`", p.default_value) : "required", range, cell(p.doc));
+  }
+}
+
+int command_plugins(const std::vector<std::string>& extra_path, const std::string& markdown) {
   std::vector<std::filesystem::path> path(extra_path.begin(), extra_path.end());
   PluginRegistry registry = PluginRegistry::discover(plugin_search_path(path));
+  if (!markdown.empty()) {
+    const LoadedPlugin* plugin = registry.find(markdown);
+    if (plugin == nullptr) {
+      fmt::print(stderr, "no plugin named '{}' (omniflow plugins lists them)\n", markdown);
+      return kExitUsage;
+    }
+    print_plugin_markdown(*plugin);
+    return kExitOk;
+  }
   fmt::print("search path:");
   for (const auto& dir : registry.directories())
     fmt::print(" {}", dir.string());
@@ -521,6 +566,10 @@ int main(int argc, char** argv) {
 
   auto* plugins = app.add_subcommand("plugins", "List plugins with their ports and parameters");
   plugins->add_option("--plugin-path", plugin_dirs, "Extra directory to search first");
+  std::string markdown_plugin;
+  plugins->add_option(
+      "--markdown", markdown_plugin,
+      "Print one plugin's ports and parameters as the Markdown tables of its README");
 
   auto* graph = app.add_subcommand("graph", "Print the wired graph");
   graph->add_option("graph", graph_file, "Graph file (YAML)")->required();
@@ -579,7 +628,7 @@ int main(int argc, char** argv) {
     if (*log_export) return cli::log_export(log_file, export_channel, export_tum, export_output);
     if (*check) return command_check(graph_file, overrides);
     if (*graph) return command_graph(graph_file, overrides);
-    if (*plugins) return command_plugins(plugin_dirs);
+    if (*plugins) return command_plugins(plugin_dirs, markdown_plugin);
     if (*version) {
       fmt::print("omniflow {} (plugin ABI {})\n", kVersion, kPluginAbiVersion);
       return kExitOk;

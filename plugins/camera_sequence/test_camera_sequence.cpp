@@ -142,7 +142,7 @@ TEST_CASE("EuRoC: 95 global-shutter frames at 20 Hz, no ground truth") {
   CHECK(outcome.poses3.count("camera.ground_truth") == 0);
 }
 
-TEST_CASE("KITTI: 51 frames with one pose each; times written with exponents") {
+TEST_CASE("KITTI: 51 frames with one pose each, times written with exponents") {
   const fs::path root = shared_data("kitti06_51_stereo");
   const auto outcome = omniflow::testing::run_graph(graph(root, calibration("kitti06.yaml")));
   REQUIRE(outcome.error.empty());
@@ -161,7 +161,7 @@ TEST_CASE("KITTI: 51 frames with one pose each; times written with exponents") {
   CHECK(cv::norm(sent, raw, cv::NORM_INF) == 0.0);
 }
 
-TEST_CASE("timing: rate gives one frame per release; loop starts again") {
+TEST_CASE("timing: rate gives one frame per release, and loop starts again") {
   const fs::path root = write_tum(5);
   auto outcome =
       omniflow::testing::run_graph(graph(root, small_calibration(), ", timing: rate", 1.0, 10));

@@ -220,7 +220,7 @@ std::string warehouse_world() {
 }
 }  // namespace
 
-TEST_CASE("camera_sim in a graph: 60 Hz image, depth and pose; the same with one thread or two") {
+TEST_CASE("camera_sim in a graph: 60 Hz image, depth and pose, the same with one thread or two") {
   const auto a = omniflow::testing::run_graph(camera_graph(warehouse_world()));
   INFO(a.error);
   REQUIRE(a.error.empty());
