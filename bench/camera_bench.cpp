@@ -84,16 +84,23 @@ void bench_rendering(const fs::path& world_file, int frames) {
       "camera_sim rendering, {} seeded poses in {}, one core, radiance + depth + sensor effects\n",
       frames, world_file.filename().string());
   fmt::print(
-      "| resolution | horizontal FOV | render p50 | render p99 | with sensor effects p50 | p99 "
+      "| resolution | horizontal FOV | camera height | render p50 | render p99 | with sensor "
+      "effects p50 | p99 "
       "|\n");
-  fmt::print("|---|---|---|---|---|---|\n");
+  fmt::print("|---|---|---|---|---|---|---|\n");
   struct Case {
     int width, height;
     double fov_deg;
+    double height_m = 0.3;
   };
-  for (const Case& c : {Case{320, 240, 90}, Case{640, 480, 60}, Case{640, 480, 90},
-                        Case{640, 480, 120}, Case{752, 480, 90}, Case{1280, 720, 90}}) {
+  // Resolutions and fields of view, then camera heights across the declared range (above the
+  // racks' 3.2 m their tops are seen too), and the widest image the parameters allow.
+  for (const Case& c :
+       {Case{320, 240, 90}, Case{640, 480, 60}, Case{640, 480, 90}, Case{640, 480, 120},
+        Case{752, 480, 90}, Case{1280, 720, 90}, Case{640, 480, 90, 0.02}, Case{640, 480, 90, 1.5},
+        Case{640, 480, 90, 4.0}, Case{4096, 16, 90}}) {
     omniflow::camera_sim::CameraModel camera;
+    camera.height_m = c.height_m;
     camera.width_px = c.width;
     camera.height_px = c.height;
     camera.fx_px = camera.fy_px = 0.5 * c.width / std::tan(0.5 * c.fov_deg * M_PI / 180.0);
@@ -115,9 +122,9 @@ void bench_rendering(const fs::path& world_file, int frames) {
       render_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
       total_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
     }
-    fmt::print("| {}x{} | {:.0f} deg | {:.2f} ms | {:.2f} ms | {:.2f} ms | {:.2f} ms |\n", c.width,
-               c.height, c.fov_deg, percentile(render_ms, 0.5), percentile(render_ms, 0.99),
-               percentile(total_ms, 0.5), percentile(total_ms, 0.99));
+    fmt::print("| {}x{} | {:.0f} deg | {} m | {:.2f} ms | {:.2f} ms | {:.2f} ms | {:.2f} ms |\n",
+               c.width, c.height, c.fov_deg, c.height_m, percentile(render_ms, 0.5),
+               percentile(render_ms, 0.99), percentile(total_ms, 0.5), percentile(total_ms, 0.99));
   }
 }
 

@@ -5,13 +5,28 @@ omniflow_find_opencv(core imgproc calib3d videoio)
 add_library(omniflow_camera_driver STATIC camera/src/camera_calibration.cpp camera/src/v4l2_camera.cpp)
 target_include_directories(omniflow_camera_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/camera/include)
 target_link_libraries(omniflow_camera_driver
-  PUBLIC omniflow_plugin_api omniflow::opencv_core yaml-cpp fmt::fmt Threads::Threads
-  PRIVATE omniflow_warnings omniflow::opencv_imgproc omniflow::opencv_calib3d omniflow::opencv_videoio)
+  PUBLIC omniflow_plugin_api omniflow::opencv_core yaml-cpp fmt::fmt Threads::Threads ${CMAKE_DL_LIBS}
+  PRIVATE omniflow_warnings omniflow::opencv_imgproc omniflow::opencv_calib3d)
+target_compile_definitions(omniflow_camera_driver PRIVATE
+  OMNIFLOW_BACKEND_BUILD_DIR="${CMAKE_BINARY_DIR}/lib/omniflow/backends")
+
+# OpenCV's videoio (and the ~250 libraries behind it) only in a backend that camera_v4l2 opens
+# at start(), so that plugin discovery does not load them (camera/src/v4l2_camera.cpp).
+add_library(omniflow_v4l2_backend MODULE camera/src/v4l2_backend.cpp)
+target_include_directories(omniflow_v4l2_backend PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/camera/include)
+target_link_libraries(omniflow_v4l2_backend PRIVATE omniflow_plugin_api omniflow_warnings fmt::fmt
+  omniflow::opencv_core omniflow::opencv_imgproc omniflow::opencv_videoio)
+set_target_properties(omniflow_v4l2_backend PROPERTIES PREFIX "" OUTPUT_NAME omniflow_v4l2_backend
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib/omniflow/backends CXX_VISIBILITY_PRESET hidden)
+install(TARGETS omniflow_v4l2_backend LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/omniflow/backends)
 
 if(OMNIFLOW_BUILD_TESTS)
   add_executable(test_camera_driver camera/test_camera_driver.cpp)
   target_link_libraries(test_camera_driver PRIVATE omniflow_camera_driver omniflow_catch_main
                         omniflow_warnings omniflow::opencv_calib3d omniflow::opencv_imgproc)
-  target_compile_definitions(test_camera_driver PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  target_compile_definitions(test_camera_driver PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    OMNIFLOW_BACKEND_BUILD_DIR="${CMAKE_BINARY_DIR}/lib/omniflow/backends"
+    $<$<BOOL:${OMNIFLOW_SANITIZE}>:OMNIFLOW_SANITIZE_BUILD>)
+  add_dependencies(test_camera_driver omniflow_v4l2_backend)
   catch_discover_tests(test_camera_driver TEST_PREFIX "camera driver: " EXTRA_ARGS --warn NoTests)
 endif()

@@ -150,3 +150,17 @@ TEST_CASE("recording allocates nothing on the scheduler thread") {
   CHECK(recorder.recorded() > 4000 * 4);
   CHECK(recorder.error().empty());
 }
+
+TEST_CASE("the camera renders without allocating once its slots have their size") {
+  // warehouse_camera_sim: the tour with camera_sim at 60 Hz on a worker. The warm-up (1 s, 60
+  // frames) writes every image slot once; then 180 frames are rendered under the count.
+  for (int threads : {1, 3}) {
+    INFO(threads << " threads");
+    std::string errors;
+    auto graph = omniflow::testing::resolve_file(
+        std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_camera_sim.yaml", errors,
+        {"scheduler.threads=" + std::to_string(threads), "mission.report_png=''",
+         "camera.publish_depth=true", "camera.motion_blur_samples=3"});
+    CHECK(count_allocations(std::move(graph), errors, 1000) == 0);
+  }
+}

@@ -10,9 +10,12 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "../src/v4l2_backend.hpp"
 #include "omniflow/drivers/camera_calibration.hpp"
 #include "omniflow/drivers/latest_value.hpp"
 #include "omniflow/drivers/v4l2_camera.hpp"
+
+#include <dlfcn.h>
 
 namespace {
 
@@ -239,3 +242,21 @@ TEST_CASE("V4L2 errors say which: no device, not a device, not a V4L2 device") {
   CHECK_THROWS_WITH(omniflow::drivers::open_v4l2_camera({.device = "/dev/video97"}),
                     Catch::Contains("no such device"));
 }
+
+#ifndef OMNIFLOW_SANITIZE_BUILD
+// LeakSanitizer's exit-time scan crashes inside some of the ~250 libraries that OpenCV's videoio
+// loads (FFmpeg, GStreamer), so the sanitizer build leaves this one to the normal build.
+TEST_CASE("the V4L2 backend loads, and OpenCV's refusal comes back as an error") {
+  void* library =
+      dlopen(OMNIFLOW_BACKEND_BUILD_DIR "/omniflow_v4l2_backend.so", RTLD_NOW | RTLD_LOCAL);
+  INFO((library ? "" : dlerror()));
+  REQUIRE(library != nullptr);
+  auto open = reinterpret_cast<omniflow::drivers::OpenBackendFn>(
+      dlsym(library, omniflow::drivers::kBackendSymbol));
+  REQUIRE(open != nullptr);
+  omniflow::drivers::CaptureThread::Grab grab;
+  std::string error;
+  CHECK_FALSE(open({.device = "/dev/null"}, grab, error));
+  CHECK_THAT(error, Catch::Contains("/dev/null: OpenCV's V4L2 backend cannot open it"));
+}
+#endif

@@ -113,32 +113,43 @@ CameraModel small_camera() {
 
 }  // namespace
 
-TEST_CASE("rendered depth equals independent ray geometry, from many poses") {
+TEST_CASE("rendered depth equals independent ray geometry, from many poses and cameras") {
   const auto world = omniflow::camera_sim::load_world(write_room());
-  const CameraModel camera = small_camera();
-  Renderer renderer(world, camera);
-  std::vector<float> radiance(160 * 120), depth(160 * 120);
-  int checked = 0, matched = 0;
-  for (const auto& [x, z, theta] : std::vector<std::array<double, 3>>{{2.0, 5.0, 0.0},
-                                                                      {2.0, 5.0, 0.3},
-                                                                      {5.0, 2.0, 1.2},
-                                                                      {8.5, 8.0, -2.4},
-                                                                      {3.3, 7.7, 3.0},
-                                                                      {5.5, 5.0, 0.05},
-                                                                      {1.0, 1.0, 0.785398}}) {
-    renderer.render(x, z, theta, radiance.data(), depth.data());
-    for (int v = 0; v < 120; ++v) {
-      for (int u = 0; u < 160; ++u) {
-        const double expected = expected_depth(camera, x, z, theta, u, v);
-        const double got = depth[static_cast<std::size_t>(v) * 160 + u];
-        ++checked;
-        if (std::abs(got - expected) <= 1e-4 * expected + 1e-5) ++matched;
+  // The edges of the declared ranges too: a camera nearly on the floor, one above the box (its
+  // top is then seen), one just under the ceiling, the narrowest and the widest field of view.
+  struct Setup {
+    double height_m, fov_rad;
+  };
+  for (const Setup& setup : {Setup{0.3, M_PI / 2}, Setup{0.02, 0.1}, Setup{2.0, 2.0},
+                             Setup{3.9, 3.0}, Setup{1.0, M_PI / 2}}) {
+    CameraModel camera = small_camera();
+    camera.height_m = setup.height_m;
+    camera.fx_px = camera.fy_px = 0.5 * camera.width_px / std::tan(0.5 * setup.fov_rad);
+    Renderer renderer(world, camera);
+    std::vector<float> radiance(160 * 120), depth(160 * 120);
+    int checked = 0, matched = 0;
+    for (const auto& [x, z, theta] : std::vector<std::array<double, 3>>{{2.0, 5.0, 0.0},
+                                                                        {2.0, 5.0, 0.3},
+                                                                        {5.0, 2.0, 1.2},
+                                                                        {8.5, 8.0, -2.4},
+                                                                        {3.3, 7.7, 3.0},
+                                                                        {5.5, 5.0, 0.05},
+                                                                        {1.0, 1.0, 0.785398}}) {
+      renderer.render(x, z, theta, radiance.data(), depth.data());
+      for (int v = 0; v < 120; ++v) {
+        for (int u = 0; u < 160; ++u) {
+          const double expected = expected_depth(camera, x, z, theta, u, v);
+          const double got = depth[static_cast<std::size_t>(v) * 160 + u];
+          ++checked;
+          if (std::abs(got - expected) <= 1e-4 * expected + 1e-5) ++matched;
+        }
       }
     }
+    // Rays that graze an edge may take the other surface: a handful of pixels, never more.
+    INFO("camera " << setup.height_m << " m up, FOV " << setup.fov_rad << " rad: " << matched
+                   << " of " << checked << " pixels match");
+    CHECK(matched >= checked - checked / 500);
   }
-  // Rays that graze an edge may take the other surface: a handful of pixels, never more.
-  INFO(matched << " of " << checked << " pixels match");
-  CHECK(matched >= checked - checked / 500);
 }
 
 TEST_CASE("a textured point appears where the pinhole projects it") {

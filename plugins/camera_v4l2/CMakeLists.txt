@@ -1,4 +1,5 @@
 omniflow_add_plugin(camera_v4l2 SOURCES camera_v4l2.cpp LIBRARIES omniflow_camera_driver fmt::fmt)
+add_dependencies(omniflow_camera_v4l2 omniflow_v4l2_backend)
 omniflow_add_plugin_test(test_camera_v4l2 SOURCES test_camera_v4l2.cpp PLUGINS camera_v4l2)
 if(TARGET test_camera_v4l2)
   target_compile_definitions(test_camera_v4l2 PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -12,9 +12,14 @@
 #include <cstring>
 #include <stdexcept>
 
+#include <dlfcn.h>
+
+#include <filesystem>
+#include <vector>
+
 #include <fmt/format.h>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
+
+#include "v4l2_backend.hpp"
 
 namespace omniflow::drivers {
 namespace {
@@ -106,51 +111,35 @@ CaptureThread::Grab open_v4l2_camera(const V4l2Settings& settings) {
       !problem.empty()) {
     throw std::runtime_error(problem);
   }
-  auto capture = std::make_shared<cv::VideoCapture>();
-  if (!capture->open(settings.device, cv::CAP_V4L2)) {
-    throw std::runtime_error(
-        fmt::format("{}: OpenCV's V4L2 backend cannot open it", settings.device));
-  }
-  const std::string& f = settings.pixel_format;
-  capture->set(cv::CAP_PROP_FOURCC, cv::VideoWriter::fourcc(f[0], f[1], f[2], f[3]));
-  capture->set(cv::CAP_PROP_FRAME_WIDTH, settings.width_px);
-  capture->set(cv::CAP_PROP_FRAME_HEIGHT, settings.height_px);
-  capture->set(cv::CAP_PROP_FPS, settings.fps);
-  // V4L2 exposure_absolute is in units of 100 us; auto exposure is 3 (aperture priority), manual 1.
-  if (settings.exposure_s > 0.0) {
-    capture->set(cv::CAP_PROP_AUTO_EXPOSURE, 1);
-    capture->set(cv::CAP_PROP_EXPOSURE, settings.exposure_s * 1e4);
-  } else {
-    capture->set(cv::CAP_PROP_AUTO_EXPOSURE, 3);
-  }
-  if (settings.gain >= 0.0) capture->set(cv::CAP_PROP_GAIN, settings.gain);
-  const int width = static_cast<int>(capture->get(cv::CAP_PROP_FRAME_WIDTH));
-  const int height = static_cast<int>(capture->get(cv::CAP_PROP_FRAME_HEIGHT));
-  const double fps = capture->get(cv::CAP_PROP_FPS);
-  if (width != settings.width_px || height != settings.height_px ||
-      (fps > 0.0 && std::abs(fps - settings.fps) > 0.5)) {
-    throw std::runtime_error(fmt::format(
-        "{}: the camera refuses {}x{} at {} fps in {} (it offers {}x{} at {} fps; `v4l2-ctl "
-        "--list-formats-ext` lists its modes)",
-        settings.device, settings.width_px, settings.height_px, settings.fps, f, width, height,
-        fps));
-  }
-  return [capture, raw = cv::Mat()](CapturedFrame& frame) mutable {
-    if (!capture->grab() || !capture->retrieve(raw)) return false;
-    // The driver's buffer timestamp (CLOCK_MONOTONIC) in ms, as V4L2 reports it to OpenCV.
-    const double stamp_ms = capture->get(cv::CAP_PROP_POS_MSEC);
-    timespec now{};
-    ::clock_gettime(CLOCK_MONOTONIC, &now);
-    frame.capture_monotonic_ns = stamp_ms > 0.0 ? static_cast<std::int64_t>(stamp_ms * 1e6)
-                                                : now.tv_sec * 1'000'000'000LL + now.tv_nsec;
-    if (raw.channels() == 1) {
-      raw.copyTo(frame.grey);
-    } else {
-      cv::cvtColor(raw, frame.grey, cv::COLOR_BGR2GRAY);
+  // OpenCV's videoio pulls in some 250 libraries (FFmpeg, GStreamer...). Linked into the
+  // plugin, they would load with every `omniflow check`, since plugin discovery opens every
+  // plugin; so they live in a backend opened here, by the graphs that use a camera.
+  Dl_info self{};
+  ::dladdr(reinterpret_cast<void*>(&open_v4l2_camera), &self);
+  const std::filesystem::path here =
+      self.dli_fname ? std::filesystem::path(self.dli_fname).parent_path() : ".";
+  std::vector<std::filesystem::path> candidates{
+      here.parent_path() / "backends" / kBackendFile,
+      std::filesystem::path(OMNIFLOW_BACKEND_BUILD_DIR) / kBackendFile};
+  std::string errors;
+  for (const auto& candidate : candidates) {
+    void* library = ::dlopen(candidate.c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (library == nullptr) {
+      errors += fmt::format("\n  {}: {}", candidate.string(), ::dlerror());
+      continue;
     }
-    ++frame.index;
-    return true;
-  };
+    auto open = reinterpret_cast<OpenBackendFn>(::dlsym(library, kBackendSymbol));
+    if (open == nullptr) {
+      errors += fmt::format("\n  {}: no {} in it", candidate.string(), kBackendSymbol);
+      continue;
+    }
+    CaptureThread::Grab grab;
+    std::string error;
+    if (!open(settings, grab, error)) throw std::runtime_error(error);
+    return grab;  // the backend stays loaded for the life of the process
+  }
+  throw std::runtime_error("cannot load the V4L2 capture backend (built with the drivers):" +
+                           errors);
 }
 
 }  // namespace omniflow::drivers
