@@ -88,7 +88,10 @@ std::unique_ptr<LoadedPlugin> load_plugin_file(const std::filesystem::path& file
     return nullptr;
   }
   dlerror();
-  void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL);
+  // RTLD_NODELETE: a plugin stays mapped after its last dlclose. Plugins link libraries (OpenCV)
+  // with thread-local state and thread pools that do not survive being unloaded and loaded
+  // again, and LeakSanitizer's exit scan crashed on the stale thread-local blocks they left.
+  void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
   if (handle == nullptr) {
     const char* reason = dlerror();
     // dlerror names the missing library or symbol; say which kind of failure it is first.

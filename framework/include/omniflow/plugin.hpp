@@ -1,9 +1,10 @@
 // The plugin contract: everything a plugin author includes, and everything the framework promises.
 //
-// A plugin is a shared library, loaded with dlopen(RTLD_NOW | RTLD_LOCAL), that exports exactly one
-// C symbol, `omniflow_plugin_descriptor`, returning a PluginDescriptor. The descriptor declares the
-// node's parameters and ports statically, so `omniflow check` and `omniflow plugins` work without
-// creating a node. Write one with OMNIFLOW_PLUGIN at the bottom of the plugin's source file.
+// A plugin is a shared library, loaded with dlopen(RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE), that
+// exports exactly one C symbol, `omniflow_plugin_descriptor`, returning a PluginDescriptor. The
+// descriptor declares the node's parameters and ports statically, so `omniflow check` and `omniflow
+// plugins` work without creating a node. Write one with OMNIFLOW_PLUGIN at the bottom of the
+// plugin's source file.
 //
 // ---------------------------------------------------------------------------------------------
 // Node lifecycle (the contract every node obeys and the framework enforces)

@@ -12,7 +12,8 @@
 
 namespace omniflow {
 
-/// A dlopen()ed library, closed when the last owner lets go. Nodes keep their library alive.
+/// A dlopen()ed library, closed when the last owner lets go (it stays mapped: it was opened with
+/// RTLD_NODELETE, see plugin_registry.cpp). Nodes keep their library alive.
 class SharedLibrary final {
  public:
   explicit SharedLibrary(void* handle) : handle_(handle) {}
