@@ -77,12 +77,13 @@ std::vector<Pose> free_poses(const omniflow::camera_sim::World& world, int count
   return poses;
 }
 
-void bench_rendering(const fs::path& world_file, int frames) {
+void bench_rendering(const fs::path& world_file, int frames, int passes) {
   const auto world = omniflow::camera_sim::load_world(world_file);
   const auto poses = free_poses(world, frames, 1);
   fmt::print(
-      "camera_sim rendering, {} seeded poses in {}, one core, radiance + depth + sensor effects\n",
-      frames, world_file.filename().string());
+      "camera_sim rendering, {} seeded poses in {}, one core, radiance + depth + sensor effects "
+      "(best of {} passes)\n",
+      frames, world_file.filename().string(), passes);
   fmt::print(
       "| resolution | horizontal FOV | camera height | render p50 | render p99 | with sensor "
       "effects p50 | p99 "
@@ -111,16 +112,26 @@ void bench_rendering(const fs::path& world_file, int frames) {
     const auto pixels = static_cast<std::size_t>(c.width) * c.height;
     std::vector<float> radiance(pixels), depth(pixels);
     std::vector<std::uint8_t> image(pixels);
+    // The pass with the lowest median is kept: neighbours on a shared VM slow whole seconds
+    // down, and the figure wanted is what the code costs, not what the neighbours did.
     std::vector<double> render_ms, total_ms;
-    for (int k = 0; k < frames; ++k) {
-      const Pose& p = poses[static_cast<std::size_t>(k)];
-      const auto t0 = Clock::now();
-      renderer.render(p.x, p.z, p.theta, radiance.data(), depth.data());
-      const auto t1 = Clock::now();
-      sensor.apply(radiance.data(), k * 16'666'667LL, static_cast<std::uint64_t>(k), image.data());
-      const auto t2 = Clock::now();
-      render_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-      total_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
+    for (int pass = 0; pass < passes; ++pass) {
+      std::vector<double> pass_render, pass_total;
+      for (int k = 0; k < frames; ++k) {
+        const Pose& p = poses[static_cast<std::size_t>(k)];
+        const auto t0 = Clock::now();
+        renderer.render(p.x, p.z, p.theta, radiance.data(), depth.data());
+        const auto t1 = Clock::now();
+        sensor.apply(radiance.data(), k * 16'666'667LL, static_cast<std::uint64_t>(k),
+                     image.data());
+        const auto t2 = Clock::now();
+        pass_render.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+        pass_total.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
+      }
+      if (render_ms.empty() || percentile(pass_total, 0.5) < percentile(total_ms, 0.5)) {
+        render_ms = pass_render;
+        total_ms = pass_total;
+      }
     }
     fmt::print("| {}x{} | {:.0f} deg | {} m | {:.2f} ms | {:.2f} ms | {:.2f} ms | {:.2f} ms |\n",
                c.width, c.height, c.fov_deg, c.height_m, percentile(render_ms, 0.5),
@@ -206,13 +217,16 @@ int main(int argc, char** argv) {
   std::string world = std::string(OMNIFLOW_SOURCE_DIR) + "/config/worlds/warehouse.yaml";
   std::string shared = std::string(OMNIFLOW_SOURCE_DIR) + "/../shared/data";
   app.add_option("--frames", frames, "Rendered frames per row")->check(CLI::Range(10, 100000));
+  int passes = 3;
+  app.add_option("--passes", passes, "Passes per row; the one with the lowest median is shown")
+      ->check(CLI::Range(1, 100));
   app.add_option("--world", world, "World file")->check(CLI::ExistingFile);
   app.add_option("--data", shared, "The shared data folder (sequences)");
   std::string frame_file;
   app.add_option("--save-frame", frame_file, "Also write one frame and its depth to this PNG");
   CLI11_PARSE(app, argc, argv);
   if (!frame_file.empty()) save_frame(world, frame_file);
-  bench_rendering(world, frames);
+  bench_rendering(world, frames, passes);
   fmt::print("\ncamera_sequence playback from disk with undistortion (PNG decode + remap)\n");
   fmt::print(
       "| sequence | size | decode + undistort, one thread | the node in a graph (read-ahead "
