@@ -1,6 +1,7 @@
 // The omniflow command as a user runs it: exit codes, output, and clean stops on signals.
 #include <signal.h>
 #include <spawn.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <unistd.h>
@@ -8,8 +9,10 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <thread>
 
+#include <fmt/format.h>
 #include <catch2/catch.hpp>
 
 #include "graph_harness.hpp"
@@ -41,6 +44,11 @@ TEST_CASE("usage errors exit 2") {
   CHECK(run_cli("frobnicate", out) == 2);
   CHECK(run_cli("", out) == 2);
   CHECK(run_cli("run", out) == 2);
+  // An unknown command is named as such, with or without --help.
+  CHECK(run_cli("monitor", out) == 2);
+  CHECK_THAT(out, Catch::Contains("unknown command 'monitor' (commands: run,"));
+  CHECK(run_cli("monitor --help", out) == 2);
+  CHECK_THAT(out, Catch::Contains("unknown command 'monitor'"));
 }
 
 TEST_CASE("check: 0 for a good graph, 3 with file:line:column errors for a bad one") {
@@ -56,7 +64,7 @@ TEST_CASE("check: 0 for a good graph, 3 with file:line:column errors for a bad o
   CHECK_THAT(out, Catch::Contains("missing required parameter 'cutoff_hz' (double, Hz)"));
   CHECK_THAT(out, Catch::Contains("2 errors"));
   CHECK(run_cli("check /nonexistent/graph.yaml", out) == 3);
-  CHECK_THAT(out, Catch::Contains("/nonexistent/graph.yaml: error: cannot read the graph file"));
+  CHECK_THAT(out, Catch::Contains("/nonexistent/graph.yaml: error: no such graph file"));
 }
 
 TEST_CASE("plugins lists ports, types, parameters, units and defaults") {
@@ -147,6 +155,50 @@ TEST_CASE("SIGTERM and SIGINT stop a run cleanly: every stop() runs, exit 0") {
   }
 }
 
+TEST_CASE("a signal during start-up stops cleanly too, with a complete log") {
+  // The node's configure() takes 2 s after it writes its marker; the signal comes inside it.
+  for (int signal_number : {SIGTERM, SIGINT}) {
+    const auto dir = omniflow::testing::make_temp_dir("signal-start");
+    const auto configuring = dir / "configuring";
+    const auto log = dir / "run.mcap";
+    const auto graph = write_graph(
+        "scheduler: {duration_s: 0}\nnodes:\n  - {name: src, plugin: counter_source, rate_hz: "
+        "1000, params: {configure_marker: " +
+        configuring.string() + ", configure_s: 2}}\n");
+    const std::string cli = omniflow::testing::cli_path().string();
+    std::vector<std::string> args = {cli, "run", "-q", graph.string(), "--record", log.string()};
+    std::vector<char*> argv;
+    for (auto& a : args)
+      argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::string plugin_env =
+        "OMNIFLOW_PLUGIN_PATH=" + omniflow::testing::fixture_plugin_dir().string();
+    std::vector<char*> env{plugin_env.data()};
+    for (char** e = environ; *e != nullptr; ++e)
+      env.push_back(*e);
+    env.push_back(nullptr);
+    // As a script's background job: SIGINT ignored on entry, which the run must not inherit.
+    signal(SIGINT, SIG_IGN);  // inherited through exec
+    pid_t pid = 0;
+    const int spawned = posix_spawn(&pid, cli.c_str(), nullptr, nullptr, argv.data(), env.data());
+    signal(SIGINT, SIG_DFL);
+    REQUIRE(spawned == 0);
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (!std::filesystem::exists(configuring) && std::chrono::steady_clock::now() < give_up)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    REQUIRE(std::filesystem::exists(configuring));
+    REQUIRE(kill(pid, signal_number) == 0);
+    int status = 0;
+    REQUIRE(waitpid(pid, &status, 0) == pid);
+    INFO("signal " << signal_number);
+    REQUIRE(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 0);
+    std::string out;
+    CHECK(run_cli("log info " + log.string(), out) == 0);  // complete: header to footer
+    CHECK_THAT(out, Catch::Contains("src.count"));
+  }
+}
+
 TEST_CASE("realtime mode without privileges says so loudly and still runs") {
   if (geteuid() != 0 || std::system("command -v setpriv > /dev/null") != 0) {
     WARN("needs root and setpriv to drop privileges; skipped");
@@ -169,4 +221,51 @@ TEST_CASE("realtime mode without privileges says so loudly and still runs") {
   CHECK(code == 0);
   CHECK_THAT(out, Catch::Contains("WARNING: SCHED_FIFO priority 80 refused"));
   CHECK_THAT(out, Catch::Contains("completed after 0.200 s"));
+}
+
+TEST_CASE("a graph that is a directory, a FIFO, binary or unreadable: each is said, none blocks") {
+  std::string out;
+  const auto dir = omniflow::testing::make_temp_dir("odd-graphs");
+  CHECK(run_cli("check " + dir.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("is a directory, not a graph file"));
+  const auto fifo = dir / "graph.fifo";
+  REQUIRE(mkfifo(fifo.c_str(), 0644) == 0);
+  CHECK(run_cli("check " + fifo.string(), out) == 3);  // returns: it does not wait for a writer
+  CHECK_THAT(out, Catch::Contains("is not a regular file (a FIFO or a device?)"));
+  const auto binary = dir / "binary.yaml";
+  std::ofstream(binary) << std::string("nodes: []\n\0\x01", 13);
+  CHECK(run_cli("check " + binary.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("binary.yaml:2:0: error: the file holds a NUL byte"));
+  CHECK(run_cli("check " + (dir / "missing.yaml").string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("no such graph file"));
+  // Unreadable: as a user without the rights (root reads everything).
+  const auto locked = write_graph(kGraph);
+  std::filesystem::permissions(locked, std::filesystem::perms::owner_write);
+  const std::string as_nobody = "--reuid=nobody --regid=nogroup --clear-groups";
+  std::filesystem::permissions(locked.parent_path(), std::filesystem::perms::all,
+                               std::filesystem::perm_options::add);
+  // A checkout under a private directory (mktemp -d is 0700) hides the CLI from nobody.
+  if (geteuid() == 0 && std::system("command -v setpriv > /dev/null") == 0 &&
+      run_cli_as(as_nobody, "version", out) == 0) {
+    CHECK(run_cli_as(as_nobody, "check " + locked.string(), out) == 3);
+    CHECK_THAT(out, Catch::Contains("cannot be read: permission denied"));
+  } else {
+    WARN("needs root, setpriv and a build that user nobody can run; the unreadable case skipped");
+  }
+}
+
+TEST_CASE("path and directory parameters: a directory for a file, or a file for a directory") {
+  std::string out;
+  const auto dir = omniflow::testing::make_temp_dir("path-params");
+  const auto graph =
+      write_graph(fmt::format(R"(nodes:
+  - {{name: map, plugin: map_server, rate_hz: 1, params: {{map: "{}"}}}}
+  - {{name: seq, plugin: camera_sequence, rate_hz: 1000,
+     params: {{path: "{}", calibration: "{}/config/cameras/sim.yaml"}}}}
+)",
+                              dir.string(), (dir / "x.txt").string(), OMNIFLOW_SOURCE_DIR));
+  std::ofstream(dir / "x.txt") << "x";
+  CHECK(run_cli("check " + graph.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("is a directory; this parameter names a file"));
+  CHECK_THAT(out, Catch::Contains("x.txt' is not a directory"));
 }

@@ -374,3 +374,49 @@ TEST_CASE("the warehouse graph without its delay names the control loop") {
   CHECK_THAT(output, Catch::Contains("cycle without a delay: controller -> robot -> filter -> "
                                      "controller"));
 }
+
+TEST_CASE("time values must fit logical time: no infinite runs from a valid-looking file") {
+  for (const char* duration : {".inf", "1e300", "-.inf", ".nan"}) {
+    std::string yaml = kBase;
+    yaml.replace(yaml.find("duration_s: 1"), 13, std::string("duration_s: ") + duration);
+    INFO(duration);
+    CHECK_THAT(omniflow::testing::check_graph(yaml),
+               Catch::Contains(":3:15: error: duration_s must be 0 (run until stopped) or a finite "
+                               "number of seconds up to 1e+09"));
+  }
+  CHECK_THAT(omniflow::testing::check_graph(kBase, {"scheduler.duration_s=1e300"}),
+             Catch::Contains("duration_s must be 0 (run until stopped) or a finite number"));
+  std::string output;
+  CHECK(omniflow::testing::run_cli(
+            "run " + omniflow::testing::write_graph(kBase).string() + " --duration 1e300",
+            output) == 3);
+  CHECK_THAT(output, Catch::Contains("duration_s must be 0 (run until stopped) or a finite"));
+  std::string yaml = kBase;
+  yaml.replace(yaml.find("base_rate_hz: 1000"), 18, "base_rate_hz: .inf");
+  CHECK_THAT(omniflow::testing::check_graph(yaml),
+             Catch::Contains("base_rate_hz must be greater than 0 and at most 1e9"));
+}
+
+TEST_CASE("a key twice, or a second YAML document, is an error, not a silent merge") {
+  CHECK_THAT(omniflow::testing::check_graph(
+                 kBase + "nodes:\n  - {name: x, plugin: signal_generator, rate_hz: 10}\n"),
+             Catch::Contains(":15:1: error: duplicate key 'nodes' (first at line 4)"));
+  std::string yaml = kBase;
+  yaml.replace(yaml.find("      cutoff_hz: 5\n"), 19, "      cutoff_hz: 5\n      cutoff_hz: 6\n");
+  CHECK_THAT(omniflow::testing::check_graph(yaml),
+             Catch::Contains(":13:7: error: duplicate key 'cutoff_hz' (first at line 12)"));
+  CHECK_THAT(omniflow::testing::check_graph(kBase + "---\nnodes: []\n"),
+             Catch::Contains("the graph file holds 2 YAML documents; it must be one"));
+}
+
+TEST_CASE("one mistake, one message: an unknown or empty plugin does not cascade") {
+  std::string yaml = kBase;
+  yaml.replace(yaml.find("plugin: signal_generator"), 24, "plugin: signal_generatr");
+  const std::string output = omniflow::testing::check_graph(yaml);
+  CHECK_THAT(output, Catch::Contains("unknown plugin 'signal_generatr'"));
+  CHECK_THAT(output, !Catch::Contains("is not connected"));
+  yaml = kBase;
+  yaml.replace(yaml.find("plugin: signal_generator"), 24, "plugin: ''");
+  CHECK_THAT(omniflow::testing::check_graph(yaml),
+             Catch::Contains(":6:13: error: node 'src' has an empty 'plugin'"));
+}

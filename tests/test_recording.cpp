@@ -258,7 +258,7 @@ TEST_CASE("a log cut short, a damaged chunk and an older schema give clear error
   write_bytes(dir / "junk.mcap", {1, 2, 3, 4, 5, 6, 7, 8, 9, 10});
   CHECK_THROWS_WITH(omniflow::mcap::read(dir / "junk.mcap"), Catch::Contains("not an MCAP file"));
   CHECK(run_cli("log info " + (dir / "nothing.mcap").string(), out) == 1);
-  CHECK_THAT(out, Catch::Contains("cannot open"));
+  CHECK_THAT(out, Catch::Contains("nothing.mcap: no such file"));
 
   // A channel whose schema hash is not this build's: refused with the reason.
   {
@@ -415,4 +415,25 @@ TEST_CASE("the committed IDL file is what the message types generate") {
   std::string out;
   CHECK(run_cli("idl", out) == 0);
   CHECK(out == committed);
+}
+
+TEST_CASE("a bad value in the recorder's own metadata, or a directory, is a clear error") {
+  const auto dir = omniflow::testing::make_temp_dir("bad-metadata");
+  const auto file = dir / "bad.mcap";
+  {
+    omniflow::mcap::Writer writer(file, {});
+    writer.add_metadata("omniflow.recorder",
+                        {{"first_drop_ns", "soon"}, {"dropped_messages", "3"}});
+    writer.close();
+  }
+  const auto contents = omniflow::mcap::read(file);
+  bool said = false;
+  for (const auto& problem : contents.problems)
+    said = said || problem.find("'first_drop_ns' is 'soon', not a time in ns") != std::string::npos;
+  CHECK(said);
+  std::string out;
+  CHECK(omniflow::testing::run_cli("log info " + file.string(), out) != 4);  // not "internal error"
+  CHECK_THAT(out, !Catch::Contains("internal error"));
+  CHECK(omniflow::testing::run_cli("log info " + dir.string(), out) != 4);
+  CHECK_THAT(out, Catch::Contains("is a directory, not an MCAP file"));
 }

@@ -2,6 +2,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -324,6 +325,9 @@ struct RecordOptions {
 
 int command_run(const std::string& file, const std::vector<std::string>& overrides, bool quiet,
                 bool show_digest, const RecordOptions& record) {
+  // First of all: a Ctrl-C or SIGTERM while plugins load or nodes configure (a second for the
+  // warehouse graph) must stop the run cleanly too, not kill it with an empty log.
+  install_signal_handlers();
   std::unique_ptr<PluginRegistry> registry;
   auto graph = load_checked(file, overrides, registry);
   if (!graph) return kExitGraphInvalid;
@@ -358,7 +362,6 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
     fmt::print(stderr, "error: {}\n", status.message());
     return kExitRunFailed;
   }
-  install_signal_handlers();
   if (Status status = scheduler.start(); !status.is_ok()) {
     fmt::print(stderr, "error: {}\n", status.message());
     return kExitRunFailed;
@@ -607,6 +610,18 @@ int main(int argc, char** argv) {
   auto* idl = app.add_subcommand("idl", "Print the OMG IDL of every message type (for DDS)");
   auto* version = app.add_subcommand("version", "Print the version");
 
+  // An unknown command: CLI11 would call it a missing subcommand (and show help with exit 0
+  // when --help follows it). Say what it is instead.
+  if (argc > 1 && argv[1][0] != '-') {
+    std::vector<std::string> commands;
+    for (const auto* command : app.get_subcommands([](CLI::App*) { return true; }))
+      commands.push_back(command->get_name());
+    if (std::find(commands.begin(), commands.end(), argv[1]) == commands.end()) {
+      fmt::print(stderr, "omniflow: unknown command '{}' (commands: {}; omniflow --help)\n",
+                 argv[1], fmt::join(commands, ", "));
+      return kExitUsage;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

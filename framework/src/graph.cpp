@@ -1,6 +1,7 @@
 #include "omniflow/graph.hpp"
 
 #include <sched.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -41,6 +42,8 @@ std::string_view to_string(ParamType type) {
       return "string";
     case ParamType::kPath:
       return "path";
+    case ParamType::kDirectory:
+      return "directory";
   }
   return "?";
 }
@@ -48,6 +51,8 @@ std::string_view to_string(ParamType type) {
 namespace {
 
 constexpr int kFormatVersion = 1;
+/// The longest logical run: int64 nanoseconds hold 292 years; 1e9 s leaves room for any base rate.
+constexpr double kMaxDurationS = 1e9;
 
 class Parser final {
  public:
@@ -102,15 +107,59 @@ class Parser final {
     }
   }
 
-  std::optional<GraphSpec> parse(const std::string& text) {
-    YAML::Node root;
+  /// YAML forbids a key twice in one mapping; yaml-cpp keeps both and lookups see one, so a
+  /// second 'nodes:' or a parameter given twice would silently win or lose. Walks the whole tree.
+  void report_duplicate_keys(const YAML::Node& node, const std::string& file) {
+    if (node.IsSequence()) {
+      for (const auto& item : node)
+        report_duplicate_keys(item, file);
+      return;
+    }
+    if (!node.IsMap()) return;
+    std::map<std::string, int> first_line;
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      const YAML::Node key = it->first;
+      const YAML::Node value = it->second;
+      if (key.IsScalar()) {
+        const auto [entry, fresh] = first_line.emplace(key.Scalar(), key.Mark().line + 1);
+        if (!fresh) {
+          diagnostics_.error(
+              {file, key.Mark().line + 1, key.Mark().column + 1},
+              fmt::format("duplicate key '{}' (first at line {})", key.Scalar(), entry->second));
+        }
+      }
+      report_duplicate_keys(value, file);
+    }
+  }
+
+  /// One YAML document, or an error naming where the second one starts.
+  std::optional<YAML::Node> load_single_document(const std::string& text, const std::string& file,
+                                                 const char* what) {
+    std::vector<YAML::Node> documents;
     try {
-      root = YAML::Load(text);
+      documents = YAML::LoadAll(text);
     } catch (const YAML::ParserException& e) {
-      diagnostics_.error({file_.string(), e.mark.line + 1, e.mark.column + 1},
+      diagnostics_.error({file, e.mark.line + 1, e.mark.column + 1},
                          fmt::format("invalid YAML: {}", e.msg));
       return std::nullopt;
     }
+    if (documents.size() > 1) {
+      const YAML::Mark second = documents[1].Mark();
+      diagnostics_.error({file, second.line >= 0 ? second.line + 1 : 1, 1},
+                         fmt::format("{} holds {} YAML documents; it must be one (the next "
+                                     "document starts here, after a '---')",
+                                     what, documents.size()));
+      return std::nullopt;
+    }
+    YAML::Node root = documents.empty() ? YAML::Node() : documents[0];
+    report_duplicate_keys(root, file);
+    return root;
+  }
+
+  std::optional<GraphSpec> parse(const std::string& text) {
+    const auto loaded = load_single_document(text, file_.string(), "the graph file");
+    if (!loaded) return std::nullopt;
+    const YAML::Node root = *loaded;
     GraphSpec graph;
     graph.file = file_;
     if (!root.IsMap()) {
@@ -189,12 +238,18 @@ class Parser final {
             }
           } else if (key == "base_rate_hz") {
             s.base_rate_location = where(v);
-            if (read(v, key, s.base_rate_hz, "a rate in Hz") && !(s.base_rate_hz > 0.0)) {
-              error(v, "base_rate_hz must be greater than 0");
+            if (read(v, key, s.base_rate_hz, "a rate in Hz") &&
+                !(s.base_rate_hz > 0.0 && s.base_rate_hz <= 1e9)) {
+              error(v, "base_rate_hz must be greater than 0 and at most 1e9 (a 1 ns period)");
             }
           } else if (key == "duration_s") {
-            if (read(v, key, s.duration_s, "a duration in seconds") && !(s.duration_s >= 0.0)) {
-              error(v, "duration_s must be 0 (run until stopped) or more");
+            // Logical time is int64 nanoseconds: a duration must fit, or it wraps negative and
+            // the run never ends.
+            if (read(v, key, s.duration_s, "a duration in seconds") &&
+                !(s.duration_s >= 0.0 && s.duration_s <= kMaxDurationS)) {
+              error(v, fmt::format("duration_s must be 0 (run until stopped) or a finite number of "
+                                   "seconds up to {:g} (about 30 years), got {}",
+                                   kMaxDurationS, v.Scalar()));
             }
           } else if (key == "seed") {
             read(v, key, s.seed, "a non-negative integer");
@@ -257,14 +312,22 @@ class Parser final {
             } else if (key == "rate_hz") {
               double rate = 0.0;
               node.rate_location = where(v);
-              if (read(v, key, rate, "a rate in Hz")) node.rate_hz = rate;
+              if (read(v, key, rate, "a rate in Hz")) {
+                if (!std::isfinite(rate)) error(v, "rate_hz must be a finite number of Hz");
+                node.rate_hz = rate;
+              }
             } else if (key == "trigger") {
               read(v, key, node.trigger, "an input port name");
               node.trigger_location = where(v);
             } else if (key == "deadline_s") {
               double deadline = 0.0;
               node.deadline_location = where(v);
-              if (read(v, key, deadline, "a duration in seconds")) node.deadline_s = deadline;
+              if (read(v, key, deadline, "a duration in seconds")) {
+                if (!(std::isfinite(deadline) && std::abs(deadline) <= kMaxDurationS)) {
+                  error(v, "deadline_s must be a finite number of seconds");
+                }
+                node.deadline_s = deadline;
+              }
             } else if (key == "group" || key == "thread") {
               read(v, key, node.group, "a group name");
             } else if (key == "source") {
@@ -301,6 +364,12 @@ class Parser final {
         continue;
       }
       if (!has_plugin) error(entry, fmt::format("node '{}' has no 'plugin'", node.name));
+      if (has_plugin && node.plugin.empty()) {
+        diagnostics_.error(node.plugin_location,
+                           fmt::format("node '{}' has an empty 'plugin' (name a plugin; `omniflow "
+                                       "plugins` lists them)",
+                                       node.name));
+      }
       if (auto [it, inserted] = seen.emplace(node.name, node.location); !inserted) {
         diagnostics_.error(node.location,
                            fmt::format("duplicate node '{}' (first defined at line {})", node.name,
@@ -341,14 +410,30 @@ class Parser final {
         (directory() / file_node.as<std::string>("")).lexically_normal();
     YAML::Node document;
     try {
+      std::error_code ec;
+      const auto status = std::filesystem::status(path, ec);
+      if (!std::filesystem::exists(status)) {
+        error(file_node, fmt::format("parameter file '{}' not found", path.string()));
+        return false;
+      }
+      if (!std::filesystem::is_regular_file(status)) {
+        error(file_node, fmt::format("parameter file '{}' is {}", path.string(),
+                                     std::filesystem::is_directory(status)
+                                         ? "a directory"
+                                         : "not a regular file (a FIFO or a device?)"));
+        return false;
+      }
       std::ifstream in(path);
       if (!in) {
-        error(file_node, fmt::format("parameter file '{}' not found", path.string()));
+        error(file_node,
+              fmt::format("parameter file '{}' cannot be read: permission denied", path.string()));
         return false;
       }
       std::stringstream buffer;
       buffer << in.rdbuf();
-      document = YAML::Load(buffer.str());
+      const auto loaded = load_single_document(buffer.str(), path.string(), "the parameter file");
+      if (!loaded) return false;
+      document = *loaded;
     } catch (const YAML::ParserException& e) {
       diagnostics_.error({path.string(), e.mark.line + 1, e.mark.column + 1},
                          fmt::format("invalid YAML: {}", e.msg));
@@ -519,11 +604,27 @@ std::optional<ParamValue> convert_param(const ParamDecl& decl, const YAML::Node&
         }
         return ParamValue(text);
       }
-      case ParamType::kPath: {
+      case ParamType::kPath:
+      case ParamType::kDirectory: {
         const auto path = (base_directory / text).lexically_normal();
+        const bool want_directory = decl.type == ParamType::kDirectory;
         std::error_code ec;
-        if (!std::filesystem::exists(path, ec)) {
-          diagnostics.error(location, fmt::format("{}: file '{}' not found", label, path.string()));
+        const auto status = std::filesystem::status(path, ec);
+        std::string problem;
+        if (!std::filesystem::exists(status)) {
+          problem = fmt::format("{} '{}' not found", want_directory ? "directory" : "file",
+                                path.string());
+        } else if (want_directory && !std::filesystem::is_directory(status)) {
+          problem = fmt::format("'{}' is not a directory", path.string());
+        } else if (!want_directory && std::filesystem::is_directory(status)) {
+          problem = fmt::format("'{}' is a directory; this parameter names a file", path.string());
+        } else if (!want_directory && !std::filesystem::is_regular_file(status)) {
+          problem = fmt::format("'{}' is not a regular file (a FIFO or a device?)", path.string());
+        } else if (access(path.c_str(), want_directory ? (R_OK | X_OK) : R_OK) != 0) {
+          problem = fmt::format("'{}' cannot be read: permission denied", path.string());
+        }
+        if (!problem.empty()) {
+          diagnostics.error(location, fmt::format("{}: {}", label, problem));
           return std::nullopt;
         }
         return ParamValue(path.string());
@@ -553,15 +654,39 @@ std::optional<GraphSpec> parse_graph_text(const std::string& text,
 
 std::optional<GraphSpec> parse_graph_file(const std::filesystem::path& file,
                                           Diagnostics& diagnostics) {
-  std::ifstream in(file);
-  if (!in) {
-    diagnostics.error({file.string(), 0, 0}, "cannot read the graph file (does it exist?)");
+  // Say which it is before opening: a FIFO would block in open(), a directory reads as empty.
+  std::error_code ec;
+  const auto status = std::filesystem::status(file, ec);
+  std::string problem;
+  if (!std::filesystem::exists(status)) {
+    problem = "no such graph file";
+  } else if (std::filesystem::is_directory(status)) {
+    problem = "is a directory, not a graph file";
+  } else if (!std::filesystem::is_regular_file(status)) {
+    problem = "is not a regular file (a FIFO or a device?); a graph is a YAML file";
+  } else if (access(file.c_str(), R_OK) != 0) {
+    problem = "cannot be read: permission denied";
+  }
+  std::ifstream in;
+  if (problem.empty()) {
+    in.open(file);
+    if (!in) problem = "cannot be read";
+  }
+  if (!problem.empty()) {
+    diagnostics.error({file.string(), 0, 0}, problem);
     return std::nullopt;
   }
   std::stringstream buffer;
   buffer << in.rdbuf();
-  std::error_code ec;
-  return parse_graph_text(buffer.str(), std::filesystem::absolute(file, ec), diagnostics);
+  const std::string text = buffer.str();
+  if (const auto nul = text.find('\0'); nul != std::string::npos) {
+    const int line = 1 + static_cast<int>(std::count(
+                             text.begin(), text.begin() + static_cast<std::ptrdiff_t>(nul), '\n'));
+    diagnostics.error({file.string(), line, 0},
+                      "the file holds a NUL byte: it is binary, not a YAML graph file");
+    return std::nullopt;
+  }
+  return parse_graph_text(text, std::filesystem::absolute(file, ec), diagnostics);
 }
 
 void apply_override(GraphSpec& graph, const std::string& assignment, Diagnostics& diagnostics) {
@@ -772,7 +897,8 @@ class Resolver final {
       } else {
         // A default that fails its own declaration is the plugin's bug; it is reported against
         // the plugin file. Text defaults are taken literally: YAML would read "" as null.
-        const bool text = decl.type == ParamType::kString || decl.type == ParamType::kPath;
+        const bool text = decl.type == ParamType::kString || decl.type == ParamType::kPath ||
+                          decl.type == ParamType::kDirectory;
         value = convert_param(
             decl,
             text ? YAML::Node(std::string(decl.default_value)) : YAML::Load(decl.default_value),
@@ -885,6 +1011,16 @@ class Resolver final {
                                        did_you_mean(ref->node, node_names_)));
       }
     }
+    // The connection was written: even when its other end is broken (and reported), the input
+    // must not be reported again as "not connected". One mistake, one message.
+    if (to >= 0 && at(plugins_, to) != nullptr) {
+      if (const PortDecl* decl = at(plugins_, to)->find_port(c.to.port);
+          decl != nullptr && decl->direction == PortDirection::kInput) {
+        const auto& inputs = at(nodes_, to).inputs;
+        for (int k = 0; k < static_cast<int>(inputs.size()); ++k)
+          if (at(inputs, k).declaration == decl) written_inputs_.insert({to, k});
+      }
+    }
     if (from < 0 || to < 0 || at(plugins_, from) == nullptr || at(plugins_, to) == nullptr) return;
     const int output = find_port(c, from, c.from, PortDirection::kOutput);
     const int input = find_port(c, to, c.to, PortDirection::kInput);
@@ -915,6 +1051,7 @@ class Resolver final {
       for (int k = 0; k < static_cast<int>(node.inputs.size()); ++k) {
         const PortDecl& decl = *at(node.inputs, k).declaration;
         const bool connected = connected_inputs_.contains({i, k});
+        if (!connected && written_inputs_.contains({i, k})) continue;  // its error is reported
         if (decl.required && !connected) {
           diagnostics_.error(spec.location,
                              fmt::format("required input '{}' of node '{}' ({}) is not connected",
@@ -1065,6 +1202,7 @@ class Resolver final {
   std::vector<ResolvedNode> nodes_;           ///< Per node in file order.
   std::vector<Edge> edges_;
   std::map<std::pair<int, int>, const ConnectionSpec*> connected_inputs_;
+  std::set<std::pair<int, int>> written_inputs_;  ///< Inputs a connection names, valid or not.
   std::int64_t base_period_ns_ = 0;
 };
 

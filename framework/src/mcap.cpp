@@ -3,8 +3,10 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <boost/crc.hpp>
 #include <cerrno>
+#include <charconv>
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
@@ -501,8 +503,20 @@ void parse_records(std::span<const std::uint8_t> records, std::uint64_t base, bo
 }  // namespace
 
 Contents read(const std::filesystem::path& file) {
+  std::error_code ec;
+  const auto status = std::filesystem::status(file, ec);
+  if (!std::filesystem::exists(status)) {
+    throw std::runtime_error(fmt::format("{}: no such file", file.string()));
+  }
+  if (!std::filesystem::is_regular_file(status)) {
+    throw std::runtime_error(
+        fmt::format("{}: is {}, not an MCAP file", file.string(),
+                    std::filesystem::is_directory(status) ? "a directory" : "not a regular file"));
+  }
   std::ifstream stream(file, std::ios::binary);
-  if (!stream) throw std::runtime_error(fmt::format("{}: cannot open", file.string()));
+  if (!stream) {
+    throw std::runtime_error(fmt::format("{}: cannot open (permission denied?)", file.string()));
+  }
   std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(stream)),
                                   std::istreambuf_iterator<char>());
   Contents out;
@@ -535,7 +549,17 @@ Contents read(const std::filesystem::path& file) {
   }
   if (const auto recorder = out.metadata.find("omniflow.recorder");
       recorder != out.metadata.end() && recorder->second.count("first_drop_ns") != 0) {
-    const std::uint64_t first_drop = std::stoull(recorder->second.at("first_drop_ns"));
+    // The file's own metadata is input like any other: a bad value is a problem, not a throw.
+    const std::string& text = recorder->second.at("first_drop_ns");
+    std::uint64_t first_drop = 0;
+    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), first_drop);
+    if (error != std::errc() || end != text.data() + text.size()) {
+      out.problems.push_back(fmt::format(
+          "the recorder's metadata 'first_drop_ns' is '{}', not a time in ns: treating the "
+          "whole log as having gaps",
+          text));
+      first_drop = 0;
+    }
     out.problems.push_back(fmt::format(
         "the recorder dropped {} messages from {:.6f} s on (its "
         "buffer was full): the streams have gaps from there",

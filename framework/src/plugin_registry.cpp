@@ -75,6 +75,11 @@ std::string check_descriptor(const PluginDescriptor& d) {
       return fmt::format("parameter '{}' declared twice (or shares a port's name)",
                          d.params[i].name);
     }
+    if (static_cast<std::uint32_t>(d.params[i].type) >
+        static_cast<std::uint32_t>(ParamType::kDirectory)) {
+      return fmt::format("parameter '{}' has unknown type {}", d.params[i].name,
+                         static_cast<std::uint32_t>(d.params[i].type));
+    }
   }
   return {};
 }

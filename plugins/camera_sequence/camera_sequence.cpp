@@ -26,7 +26,7 @@ using omniflow::PortDirection;
 namespace sequence = omniflow::sequence;
 
 constexpr omniflow::ParamDecl kParams[] = {
-    {"path", ParamType::kPath, "", nullptr, 0, 0, nullptr, "The sequence's folder"},
+    {"path", ParamType::kDirectory, "", nullptr, 0, 0, nullptr, "The sequence's folder"},
     {"format", ParamType::kString, "", "auto", 0, 0, "auto|tum|euroc|kitti",
      "Layout of the folder; auto detects it from the index file present"},
     {"calibration", ParamType::kPath, "", nullptr, 0, 0, nullptr,

@@ -3,6 +3,7 @@
 #include <fstream>
 #include <memory>
 #include <stdexcept>
+#include <thread>
 
 #include "omniflow/plugin.hpp"
 
@@ -27,6 +28,10 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"start_marker", ParamType::kString, "", "", 0, 0, nullptr,
      "File written by start(), so a test knows the run has begun"},
     {"stop_marker", ParamType::kString, "", "", 0, 0, nullptr, "File written by stop()"},
+    {"configure_marker", ParamType::kString, "", "", 0, 0, nullptr,
+     "File written at the start of configure(), which then takes configure_s to finish"},
+    {"configure_s", ParamType::kDouble, "s", "0", 0, 60, nullptr,
+     "How long configure() takes after writing configure_marker (a slow start-up)"},
 };
 constexpr omniflow::PortDecl kPorts[] = {
     {"count", PortDirection::kOutput, omniflow::Scalar::kTypeName, false, "start + step * n"},
@@ -37,6 +42,10 @@ class CounterSource final : public omniflow::Node {
   omniflow::Status configure(omniflow::ConfigureContext& context) override {
     const auto& p = context.params();
     if (p.get_bool("fail_configure")) return omniflow::Status::error("refused on request");
+    if (const auto& marker = p.get_string("configure_marker"); !marker.empty()) {
+      std::ofstream(marker) << "configuring\n";
+      std::this_thread::sleep_for(std::chrono::duration<double>(p.get_double("configure_s")));
+    }
     start_ = static_cast<double>(p.get_int("start"));
     step_ = p.get_double("step");
     fail_at_ = p.get_int("fail_at");

@@ -56,7 +56,16 @@ namespace omniflow {
 inline constexpr std::uint32_t kPluginAbiVersion = 2;
 inline constexpr const char* kPluginEntrySymbol = "omniflow_plugin_descriptor";
 
-enum class ParamType : std::uint32_t { kBool = 0, kInt = 1, kDouble = 2, kString = 3, kPath = 4 };
+/// kPath names an existing regular file, kDirectory an existing directory (both relative to the
+/// graph file, handed to the node as absolute paths).
+enum class ParamType : std::uint32_t {
+  kBool = 0,
+  kInt = 1,
+  kDouble = 2,
+  kString = 3,
+  kPath = 4,
+  kDirectory = 5,
+};
 enum class PortDirection : std::uint32_t { kInput = 0, kOutput = 1 };
 
 std::string_view to_string(ParamType type);
@@ -124,7 +133,8 @@ class [[nodiscard]] Status final {
 using ParamValue = std::variant<bool, std::int64_t, double, std::string>;
 
 /// A node's parameters after validation: every declared parameter is present with its type.
-/// A path parameter holds an absolute path to an existing file.
+/// A path parameter holds an absolute path to an existing regular file, a directory parameter
+/// one to an existing directory.
 class Parameters final {
  public:
   Parameters() = default;
