@@ -2,10 +2,15 @@
 # protocols with the drive issue. Plugins depend on drivers; the framework never does.
 omniflow_find_opencv(core imgproc calib3d videoio)
 
+# YAML files with file:line:column errors, for every loader of configuration files.
+add_library(omniflow_yaml_file INTERFACE)
+target_include_directories(omniflow_yaml_file INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/common/include)
+target_link_libraries(omniflow_yaml_file INTERFACE yaml-cpp fmt::fmt)
+
 add_library(omniflow_camera_driver STATIC camera/src/camera_calibration.cpp camera/src/v4l2_camera.cpp)
 target_include_directories(omniflow_camera_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/camera/include)
 target_link_libraries(omniflow_camera_driver
-  PUBLIC omniflow_plugin_api omniflow::opencv_core yaml-cpp fmt::fmt Threads::Threads ${CMAKE_DL_LIBS}
+  PUBLIC omniflow_plugin_api omniflow_yaml_file omniflow::opencv_core Threads::Threads ${CMAKE_DL_LIBS}
   PRIVATE omniflow_warnings omniflow::opencv_imgproc omniflow::opencv_calib3d)
 target_compile_definitions(omniflow_camera_driver PRIVATE
   OMNIFLOW_BACKEND_BUILD_DIR="${CMAKE_BINARY_DIR}/lib/omniflow/backends")

@@ -115,6 +115,35 @@ TEST_CASE("run: a failing node gives exit 1 and says which, a bad --set gives 3"
   CHECK_THAT(out, Catch::Contains("unknown parameter 'nope'"));
 }
 
+namespace {
+/// Starts `omniflow ARGS` with the fixture plugins on the path and returns its pid.
+pid_t spawn_cli(std::vector<std::string> args) {
+  const std::string cli = omniflow::testing::cli_path().string();
+  args.insert(args.begin(), cli);
+  std::vector<char*> argv;
+  for (auto& a : args)
+    argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::string plugin_env =
+      "OMNIFLOW_PLUGIN_PATH=" + omniflow::testing::fixture_plugin_dir().string();
+  std::vector<char*> env{plugin_env.data()};
+  for (char** e = environ; *e != nullptr; ++e)
+    env.push_back(*e);
+  env.push_back(nullptr);
+  pid_t pid = 0;
+  REQUIRE(posix_spawn(&pid, cli.c_str(), nullptr, nullptr, argv.data(), env.data()) == 0);
+  return pid;
+}
+
+/// Waits (up to a minute, however loaded the machine) for a node's marker file to appear.
+void wait_for(const std::filesystem::path& marker) {
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (!std::filesystem::exists(marker) && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  REQUIRE(std::filesystem::exists(marker));
+}
+}  // namespace
+
 TEST_CASE("SIGTERM and SIGINT stop a run cleanly: every stop() runs, exit 0") {
   for (int signal_number : {SIGTERM, SIGINT}) {
     const auto dir = omniflow::testing::make_temp_dir("signal");
@@ -124,27 +153,8 @@ TEST_CASE("SIGTERM and SIGINT stop a run cleanly: every stop() runs, exit 0") {
         "scheduler: {duration_s: 0}\nnodes:\n  - {name: src, plugin: counter_source, rate_hz: "
         "1000, params: {start_marker: " +
         started.string() + ", stop_marker: " + marker.string() + "}}\n");
-    const std::string plugin_path =
-        "OMNIFLOW_PLUGIN_PATH=" + omniflow::testing::fixture_plugin_dir().string();
-    const std::string cli = omniflow::testing::cli_path().string();
-    std::vector<std::string> args = {cli, "run", "-q", graph.string()};
-    std::vector<char*> argv;
-    for (auto& a : args)
-      argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::vector<char*> env;
-    std::string plugin_env = plugin_path;
-    env.push_back(plugin_env.data());
-    for (char** e = environ; *e != nullptr; ++e)
-      env.push_back(*e);
-    env.push_back(nullptr);
-    pid_t pid = 0;
-    REQUIRE(posix_spawn(&pid, cli.c_str(), nullptr, nullptr, argv.data(), env.data()) == 0);
-    // Signal once the run has begun, however slowly a loaded machine got there.
-    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    while (!std::filesystem::exists(started) && std::chrono::steady_clock::now() < give_up)
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    REQUIRE(std::filesystem::exists(started));
+    const pid_t pid = spawn_cli({"run", "-q", graph.string()});
+    wait_for(started);  // signal once the run has begun
     REQUIRE(kill(pid, signal_number) == 0);
     int status = 0;
     REQUIRE(waitpid(pid, &status, 0) == pid);
@@ -165,28 +175,12 @@ TEST_CASE("a signal during start-up stops cleanly too, with a complete log") {
         "scheduler: {duration_s: 0}\nnodes:\n  - {name: src, plugin: counter_source, rate_hz: "
         "1000, params: {configure_marker: " +
         configuring.string() + ", configure_s: 2}}\n");
-    const std::string cli = omniflow::testing::cli_path().string();
-    std::vector<std::string> args = {cli, "run", "-q", graph.string(), "--record", log.string()};
-    std::vector<char*> argv;
-    for (auto& a : args)
-      argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::string plugin_env =
-        "OMNIFLOW_PLUGIN_PATH=" + omniflow::testing::fixture_plugin_dir().string();
-    std::vector<char*> env{plugin_env.data()};
-    for (char** e = environ; *e != nullptr; ++e)
-      env.push_back(*e);
-    env.push_back(nullptr);
-    // As a script's background job: SIGINT ignored on entry, which the run must not inherit.
-    signal(SIGINT, SIG_IGN);  // inherited through exec
-    pid_t pid = 0;
-    const int spawned = posix_spawn(&pid, cli.c_str(), nullptr, nullptr, argv.data(), env.data());
+    // As a script's background job: SIGINT ignored on entry (inherited through exec), which
+    // the run must not keep.
+    signal(SIGINT, SIG_IGN);
+    const pid_t pid = spawn_cli({"run", "-q", graph.string(), "--record", log.string()});
     signal(SIGINT, SIG_DFL);
-    REQUIRE(spawned == 0);
-    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    while (!std::filesystem::exists(configuring) && std::chrono::steady_clock::now() < give_up)
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    REQUIRE(std::filesystem::exists(configuring));
+    wait_for(configuring);
     REQUIRE(kill(pid, signal_number) == 0);
     int status = 0;
     REQUIRE(waitpid(pid, &status, 0) == pid);

@@ -3,8 +3,8 @@ omniflow_find_opencv(core imgcodecs)
 add_library(omniflow_map_file STATIC map_file.cpp)
 target_include_directories(omniflow_map_file PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(omniflow_map_file PUBLIC omniflow_plugin_api
-                      PRIVATE omniflow_warnings omniflow::opencv_core omniflow::opencv_imgcodecs
-                      yaml-cpp fmt::fmt)
+                      PRIVATE omniflow_warnings omniflow_yaml_file omniflow::opencv_core
+                      omniflow::opencv_imgcodecs)
 
 omniflow_add_plugin(map_server SOURCES map_server.cpp LIBRARIES omniflow_map_file)
 

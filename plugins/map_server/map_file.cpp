@@ -1,5 +1,7 @@
 #include "map_file.hpp"
 
+#include "omniflow/drivers/yaml_file.hpp"
+
 #include <array>
 #include <cmath>
 #include <optional>
@@ -10,34 +12,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 namespace omniflow::mapping {
-namespace {
-
-[[noreturn]] void fail(const std::filesystem::path& file, const YAML::Node& node,
-                       const std::string& cause) {
-  const YAML::Mark mark = node.Mark();
-  if (mark.line >= 0) {
-    throw std::runtime_error(
-        fmt::format("{}:{}:{}: {}", file.string(), mark.line + 1, mark.column + 1, cause));
-  }
-  throw std::runtime_error(fmt::format("{}: {}", file.string(), cause));
-}
-
-template <class T>
-T read(const std::filesystem::path& file, const YAML::Node& root, const char* key,
-       std::optional<T> fallback = std::nullopt) {
-  const YAML::Node node = root[key];
-  if (!node) {
-    if (fallback) return *fallback;
-    fail(file, root, fmt::format("missing key '{}'", key));
-  }
-  try {
-    return node.as<T>();
-  } catch (const YAML::Exception&) {
-    fail(file, node, fmt::format("'{}' has the wrong type", key));
-  }
-}
-
-}  // namespace
+using drivers::fail_at;
+using drivers::read_key;
 
 OccupancyGrid load_map(const std::filesystem::path& yaml_path) {
   YAML::Node root;
@@ -50,43 +26,44 @@ OccupancyGrid load_map(const std::filesystem::path& yaml_path) {
     throw std::runtime_error(
         fmt::format("{}:{}:{}: {}", yaml_path.string(), e.mark.line + 1, e.mark.column + 1, e.msg));
   }
-  if (!root.IsMap()) fail(yaml_path, root, "a map description is a YAML mapping");
-  const auto image_name = read<std::string>(yaml_path, root, "image");
-  const auto resolution = read<double>(yaml_path, root, "resolution");
+  if (!root.IsMap()) fail_at(yaml_path, root, "a map description is a YAML mapping");
+  const auto image_name = read_key<std::string>(yaml_path, root, "image");
+  const auto resolution = read_key<double>(yaml_path, root, "resolution");
   if (!(resolution > 0.0) || !std::isfinite(resolution)) {
-    fail(yaml_path, root["resolution"], "resolution must be a positive number of metres");
+    fail_at(yaml_path, root["resolution"], "resolution must be a positive number of metres");
   }
   const YAML::Node origin = root["origin"];
   if (!origin || !origin.IsSequence() || origin.size() != 3) {
-    fail(yaml_path, origin ? origin : root, "origin must be [x, z, yaw]");
+    fail_at(yaml_path, origin ? origin : root, "origin must be [x, z, yaw]");
   }
   std::array<double, 3> pose{};
   for (std::size_t i = 0; i < 3; ++i) {
     try {
       pose[i] = origin[i].as<double>();
     } catch (const YAML::Exception&) {
-      fail(yaml_path, origin[i], "origin must hold three numbers");
+      fail_at(yaml_path, origin[i], "origin must hold three numbers");
     }
   }
   const double origin_x = pose[0];
   const double origin_z = pose[1];
   if (pose[2] != 0.0) {
-    fail(yaml_path, origin[2], "a rotated map origin (yaw != 0) is not supported");
+    fail_at(yaml_path, origin[2], "a rotated map origin (yaw != 0) is not supported");
   }
-  const bool negate = read<int>(yaml_path, root, "negate", 0) != 0;
-  const auto occupied = read<double>(yaml_path, root, "occupied_thresh", 0.65);
-  const auto free = read<double>(yaml_path, root, "free_thresh", 0.196);
+  const bool negate = read_key<int>(yaml_path, root, "negate", 0) != 0;
+  const auto occupied = read_key<double>(yaml_path, root, "occupied_thresh", 0.65);
+  const auto free = read_key<double>(yaml_path, root, "free_thresh", 0.196);
   if (!(free >= 0.0 && free <= occupied && occupied <= 1.0)) {
-    fail(yaml_path, root, "need 0 <= free_thresh <= occupied_thresh <= 1");
+    fail_at(yaml_path, root, "need 0 <= free_thresh <= occupied_thresh <= 1");
   }
   const std::filesystem::path image_path = yaml_path.parent_path() / image_name;
   if (!std::filesystem::exists(image_path)) {
-    fail(yaml_path, root["image"], fmt::format("image '{}' not found", image_path.string()));
+    fail_at(yaml_path, root["image"], fmt::format("image '{}' not found", image_path.string()));
   }
   const cv::Mat image = cv::imread(image_path.string(), cv::IMREAD_GRAYSCALE);
   if (image.empty()) {
-    fail(yaml_path, root["image"],
-         fmt::format("image '{}' could not be decoded (PGM or PNG expected)", image_path.string()));
+    fail_at(
+        yaml_path, root["image"],
+        fmt::format("image '{}' could not be decoded (PGM or PNG expected)", image_path.string()));
   }
   OccupancyGrid grid;
   grid.header.frame = Frame::kWorld;
