@@ -17,3 +17,9 @@ target_link_libraries(omniflow-bench-camera PRIVATE omniflow_framework omniflow_
 target_compile_definitions(omniflow-bench-camera PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 set_target_properties(omniflow-bench-camera PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 add_dependencies(omniflow-bench-camera omniflow_camera_sequence)
+
+add_executable(omniflow-bench-vo vo_bench.cpp)
+target_link_libraries(omniflow-bench-vo PRIVATE omniflow_framework omniflow_direct_vo_core
+  omniflow_warehouse_renderer CLI11::CLI11 fmt::fmt omniflow_warnings)
+target_compile_definitions(omniflow-bench-vo PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+set_target_properties(omniflow-bench-vo PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -10,6 +10,8 @@ wheel:
 body:
   center_to_wheel_m: 0.20  # L: distance from the robot centre to each wheel contact point
   footprint_radius_m: 0.30 # radius of the circle that contains the whole body
+camera:
+  height_m: 0.30           # optical centre above the floor (centre of the disc, level, looking ahead)
 planning:
   # Cells closer than this to an obstacle are blocked for the planner: the footprint (0.30 m)
   # plus half a cell's diagonal (0.07 m at 0.1 m cells, since paths run through cell centres)

@@ -57,7 +57,7 @@ if(NOT OMNIFLOW_SANITIZE)
   target_link_libraries(test_no_allocation PRIVATE omniflow_test_support Catch2::Catch2 omniflow_warnings)
   target_compile_definitions(test_no_allocation PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(test_no_allocation omniflow_map_server omniflow_mission omniflow_planner omniflow_camera_sim
-    omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter)
+    omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_direct_vo)
   catch_discover_tests(test_no_allocation TEST_PREFIX "test_no_allocation: " EXTRA_ARGS --warn NoTests)
 endif()
 

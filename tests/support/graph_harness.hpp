@@ -42,6 +42,7 @@ struct RunOutcome {
   std::map<std::string, std::vector<TrackingStatus>> tracking;
   std::map<std::string, std::vector<Image>> images;  ///< Every frame kept: keep runs short.
   std::map<std::string, std::vector<Pose3>> poses3;
+  std::map<std::string, std::vector<VisualOdometryStatus>> vo_status;
   std::map<std::string, std::uint64_t> digests;  ///< By "node.port".
   std::uint64_t combined_digest = 0;
   std::unique_ptr<Scheduler> scheduler;  ///< Kept for statistics; already stopped.

@@ -329,6 +329,47 @@ struct TrackingStatus {
   }
 };
 
+/// What visual odometry is doing.
+enum class VisualOdometryState : std::uint8_t {
+  kWaitingForImage = 0,  ///< No usable image yet.
+  kInitializing = 1,     ///< First keyframe's depths are being estimated; no pose published.
+  kTracking = 2,         ///< Pose published and trusted.
+  kLost = 3,             ///< Tracking failed its checks; no pose published (coasting on wheels).
+};
+
+/// Health of visual odometry at one camera frame (plugins/direct_vo/README.md).
+struct VisualOdometryStatus {
+  static constexpr std::string_view kTypeName = "omniflow.VisualOdometryStatus";
+  Header header;  ///< stamp_ns: the image's stamp.
+  VisualOdometryState state = VisualOdometryState::kWaitingForImage;
+  std::uint32_t keyframe_index = 0;
+  std::uint32_t points = 0;   ///< Keyframe points that projected into this frame.
+  std::uint32_t inliers = 0;  ///< Of those, the ones whose residual passed the outlier test.
+  std::uint32_t converged_points = 0;  ///< Keyframe points with a converged inverse depth.
+  double residual_rms = 0.0;           ///< RMS photometric residual of the inliers, grey levels.
+  double scale = 1.0;                  ///< Metres per internal unit of the monocular map.
+  double scale_stddev = 0.0;           ///< Its standard deviation (0: no estimate yet).
+  std::uint32_t lost_frames = 0;       ///< Frames lost since start.
+  /// The optical centre came from the wheel odometry (too few converged depths to measure the
+  /// translation, as after a turn in place); the rotation is still VO's.
+  bool wheel_assisted = false;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("state", state);
+    v("keyframe_index", keyframe_index);
+    v("points", points);
+    v("inliers", inliers);
+    v("converged_points", converged_points);
+    v("residual_rms", residual_rms);
+    v("scale", scale);
+    v("scale_stddev", scale_stddev);
+    v("lost_frames", lost_frames);
+    v("wheel_assisted", wheel_assisted);
+  }
+};
+
 enum class NodeState : std::uint8_t {
   kUnconfigured = 0,
   kConfigured = 1,
@@ -371,6 +412,6 @@ struct TypeList {};
 /// by walking this list, so a new message type is added here and nowhere else.
 using MessageTypes =
     TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds, WheelCommand, PointSet,
-             OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth>;
+             OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth, VisualOdometryStatus>;
 
 }  // namespace omniflow

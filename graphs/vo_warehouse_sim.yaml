@@ -1,0 +1,130 @@
+# The default warehouse tour with the robot's camera and direct visual odometry watching it:
+# camera_sim renders 60 frames a second from the robot's true pose, direct_vo tracks them with
+# the encoders' wheel speeds for metric scale, on its own worker. Navigation still uses the
+# simulated pose sensor (issue 12 closes the loop on VO); this graph measures VO where it will
+# run. Record and score it:
+#
+# Run:    build/bin/omniflow run graphs/vo_warehouse_sim.yaml --duration 60 --record vo.mcap
+# Export: build/bin/omniflow log export vo.mcap --channel vo.camera_pose --tum > estimate.txt
+#         build/bin/omniflow log export vo.mcap --channel camera.camera_pose --tum > truth.txt
+# Score:  build/bin/omniflow eval-traj estimate.txt truth.txt --align se3
+omniflow: 1
+description: The warehouse tour, its camera rendered at 60 Hz and tracked by direct visual odometry.
+
+scheduler:
+  mode: simulated        # as fast as possible, deterministic
+  base_rate_hz: 1000     # the encoder and filter rate
+  duration_s: 900        # an upper bound: the mission ends the run when its goals are done
+  seed: 7
+  threads: 3             # control loop, a worker for the planner, one for camera and VO
+
+nodes:
+  - name: map
+    plugin: map_server
+    rate_hz: 1
+    deadline_s: 0
+    params: {map: ../config/maps/warehouse.yaml}
+
+  - name: mission
+    plugin: mission
+    rate_hz: 100
+    deadline_s: 0
+    params:
+      goals: ../config/missions/warehouse_tour.yaml
+      report_png: vo_warehouse_sim.png
+
+  # Plans on a worker; the path becomes visible 50 ms after the goal, whatever the machine.
+  - name: planner
+    plugin: planner
+    trigger: goal
+    deadline_s: 0.05
+    group: planning
+    params:
+      algorithm: jps
+      inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
+
+  - name: controller
+    plugin: omni_controller
+    rate_hz: 100
+    deadline_s: 0
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
+
+  # The simulated robot stands for the hardware: replay feeds its outputs from the log.
+  - name: robot
+    plugin: robot_sim
+    rate_hz: 1000
+    deadline_s: 0
+    source: true
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
+      footprint_radius_m: {file: ../config/robot.yaml, key: body.footprint_radius_m}
+      start_x_m: 2.0
+      start_z_m: 1.5
+      start_theta_rad: 0.0
+
+  # Renders on its own worker; each frame becomes visible 1 ms after the pose it shows.
+  - name: camera
+    plugin: camera_sim
+    rate_hz: 1000
+    deadline_s: 0.001
+    group: camera
+    params:
+      world: ../config/worlds/warehouse.yaml
+      frame_rate_hz: 60
+      height_m: {file: ../config/robot.yaml, key: camera.height_m}
+      publish_depth: false   # exact depth, for checking VO's inverse depths: turn on when needed
+
+  # Tracks each frame on the camera's worker; its pose becomes visible 15 ms after the image,
+  # within the 16.7 ms between frames.
+  - name: vo
+    plugin: direct_vo
+    trigger: image
+    deadline_s: 0.015
+    group: camera
+    params:
+      planar_motion: true    # a level camera on a robot on a floor
+      camera_height_m: {file: ../config/robot.yaml, key: camera.height_m}
+      origin_x_m: 2.0        # where robot_sim starts: VO's world is the simulation's
+      origin_z_m: 1.5
+      origin_theta_rad: 0.0
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+
+  - name: filter
+    plugin: kalman_filter
+    rate_hz: 1000
+    deadline_s: 0
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+
+connections:
+  - map.grid -> planner.grid
+  - map.grid -> controller.grid
+  - map.grid -> robot.grid
+  - map.grid -> mission.grid
+  - mission.goal -> planner.goal
+  - filter.estimate -> planner.pose
+  - planner.path -> controller.path
+  - planner.path -> mission.path
+  - filter.estimate -> controller.pose
+  # The motors act on the command of the previous instant: one base period of actuation delay.
+  - {from: controller.command, to: robot.command, delay: true}
+  - robot.wheel_speeds -> filter.wheel_speeds
+  - robot.pose_sensor -> filter.pose
+  - robot.true_pose -> mission.true_pose
+  - robot.true_pose -> camera.pose
+  - camera.image -> vo.image
+  - robot.wheel_speeds -> vo.wheel_speeds
+  - robot.collisions -> mission.collisions
+  - filter.estimate -> mission.estimate
+  - {from: controller.status, to: mission.status, delay: true}

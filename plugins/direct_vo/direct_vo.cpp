@@ -1,0 +1,322 @@
+// The direct_vo node: camera images in (with their intrinsics), optionally the encoders' wheel
+// speeds; camera pose, robot pose (eq. 7), finished keyframes' points (eq. 4) and a tracking
+// status out. The method is in visual_odometry.hpp; README.md documents it.
+#include <cmath>
+#include <memory>
+#include <optional>
+
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
+
+#include "omniflow/omni_geometry_params.hpp"
+#include "omniflow/plugin.hpp"
+#include "visual_odometry.hpp"
+
+namespace {
+
+using omniflow::ParamType;
+using omniflow::PortDirection;
+namespace vo = omniflow::direct_vo;
+
+constexpr omniflow::ParamDecl kOwnParams[] = {
+    {"pyramid_levels", ParamType::kInt, "", "4", 1, 6, nullptr,
+     "Image pyramid levels for coarse-to-fine tracking"},
+    {"point_count", ParamType::kInt, "", "2000", 100, 20000, nullptr,
+     "Pixels selected per keyframe"},
+    {"block_px", ParamType::kInt, "px", "32", 4, 512, nullptr,
+     "Block over which the gradient median that raises T_g is taken"},
+    {"gradient_threshold", ParamType::kDouble, "grey levels/px", "7", 0, 255, nullptr,
+     "T_g of eq. 2, above the block's median gradient"},
+    {"photometric_noise", ParamType::kDouble, "grey levels", "3", 0.1, 100, nullptr,
+     "sigma_I of eq. 2"},
+    {"huber_threshold", ParamType::kDouble, "", "2", 0.1, 100, nullptr,
+     "Huber k on the eq. 2-weighted residual"},
+    {"outlier_threshold", ParamType::kDouble, "grey levels", "20", 1, 255, nullptr,
+     "RMS residual over a point's pattern above which it is an outlier"},
+    {"max_iterations", ParamType::kInt, "", "8", 1, 100, nullptr,
+     "Levenberg-Marquardt iterations per pyramid level"},
+    {"initial_inverse_depth", ParamType::kDouble, "1/m", "1.0", 0.01, 10, nullptr,
+     "mu of a new point without a propagated depth (the paper's 1)"},
+    {"initial_inverse_depth_stddev", ParamType::kDouble, "1/m", "1.0", 0.01, 10, nullptr,
+     "sigma of a new point without a propagated depth"},
+    {"min_inverse_depth", ParamType::kDouble, "1/m", "0.01", 1e-4, 1, nullptr,
+     "Farthest depth searched (1/m)"},
+    {"max_inverse_depth", ParamType::kDouble, "1/m", "10", 0.1, 1000, nullptr,
+     "Nearest depth searched (1/m)"},
+    {"epipolar_line_stddev_px", ParamType::kDouble, "px", "0.5", 0, 10, nullptr,
+     "Pose error as a shift of the epipolar line (sigma_geo)"},
+    {"max_search_px", ParamType::kDouble, "px", "80", 4, 1000, nullptr,
+     "Longest epipolar segment searched"},
+    {"min_parallax_rad", ParamType::kDouble, "rad", "0.005", 0, 1, nullptr,
+     "No depth update for a smaller angle between the rays (pure rotation gives 0)"},
+    {"converged_relative_stddev", ParamType::kDouble, "", "0.1", 0.001, 1, nullptr,
+     "sigma / mu under which an inverse depth counts as converged"},
+    {"keyframe_distance_m", ParamType::kDouble, "m", "0.4", 0.01, 100, nullptr,
+     "The paper's rule: a new keyframe after this distance"},
+    {"keyframe_parallax_px", ParamType::kDouble, "px", "30", 1, 1000, nullptr,
+     "...or after this mean translational flow"},
+    {"keyframe_min_visible_share", ParamType::kDouble, "", "0.7", 0, 1, nullptr,
+     "...or when fewer of the keyframe's points are in view"},
+    {"min_inlier_share", ParamType::kDouble, "", "0.5", 0, 1, nullptr,
+     "Tracking check: share of the visible points that must be inliers"},
+    {"min_inliers", ParamType::kInt, "", "60", 6, 100000, nullptr,
+     "Tracking check: inliers needed"},
+    {"max_residual_rms", ParamType::kDouble, "grey levels", "15", 0.1, 255, nullptr,
+     "Tracking check: RMS residual of the inliers"},
+    {"max_lost_frames", ParamType::kInt, "", "10", 0, 100000, nullptr,
+     "Frames lost in a row before reinitialising"},
+    {"init_converged_share", ParamType::kDouble, "", "0.4", 0.01, 1, nullptr,
+     "Share of the first keyframe's points that must converge before poses are published"},
+    {"scale_drift_per_keyframe", ParamType::kDouble, "", "0.02", 1e-4, 1, nullptr,
+     "Prior standard deviation of the map's relative scale change over one keyframe"},
+    {"wheel_scale_stddev", ParamType::kDouble, "", "0.03", 1e-4, 1, nullptr,
+     "Relative standard deviation of one keyframe interval's wheel-odometry length (slip)"},
+    {"min_scale_baseline_m", ParamType::kDouble, "m", "0.1", 0.001, 100, nullptr,
+     "Wheel baseline an interval needs to count toward the scale"},
+    {"floor_scale", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "Also measure the scale on the floor plane, from camera_height_m"},
+    {"min_floor_points", ParamType::kInt, "", "30", 3, 100000, nullptr,
+     "Floor-plane inliers a floor measurement needs"},
+    {"camera_height_m", ParamType::kDouble, "m", "0.3", 0, 10, nullptr,
+     "Optical centre above the floor (the camera sits at the robot's centre, level)"},
+    {"planar_motion", ParamType::kBool, "", "false", 0, 0, nullptr,
+     "Track only the motions of a level camera on a floor (x, z, yaw): the robot's case. "
+     "false: full SE(3), as the paper and as hand-held or driving sequences need"},
+    {"lost_is_failure", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "A frame lost makes the run fail at stop (non-zero exit), with when and how often"},
+    {"origin_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
+     "Robot x at the first frame, world (the start of the wheel odometry too)"},
+    {"origin_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Robot z at the first frame"},
+    {"origin_theta_rad", ParamType::kDouble, "rad", "0", -10, 10, nullptr,
+     "Robot heading at the first frame"},
+};
+constexpr auto kParams = omniflow::join_params(kOwnParams, omniflow::kOmniGeometryParams);
+
+constexpr omniflow::PortDecl kPorts[] = {
+    {"image", PortDirection::kInput, omniflow::Image::kTypeName, true,
+     "Mono8 camera frames with their pinhole intrinsics (trigger this node with it)"},
+    {"wheel_speeds", PortDirection::kInput, omniflow::WheelSpeeds::kTypeName, false,
+     "Encoder wheel speeds: metric scale and motion prior (without them the scale is "
+     "arbitrary)"},
+    {"camera_pose", PortDirection::kOutput, omniflow::Pose3::kTypeName, false,
+     "The camera's pose in the world frame, metres (child frame: camera), trusted frames only"},
+    {"robot_pose", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
+     "Eq. 7: the robot's planar pose, world frame, trusted frames only"},
+    {"keyframe_points", PortDirection::kOutput, omniflow::PointSet::kTypeName, false,
+     "Eq. 4: converged points of each finished keyframe, world frame, metres"},
+    {"status", PortDirection::kOutput, omniflow::VisualOdometryStatus::kTypeName, false,
+     "State, residual, points, inliers, scale: every frame"},
+};
+
+class DirectVoNode final : public omniflow::Node {
+ public:
+  omniflow::Status configure(omniflow::ConfigureContext& context) override {
+    const auto& p = context.params();
+    settings_.pyramid_levels = static_cast<int>(p.get_int("pyramid_levels"));
+    settings_.point_count = static_cast<int>(p.get_int("point_count"));
+    settings_.block_px = static_cast<int>(p.get_int("block_px"));
+    settings_.gradient_threshold = p.get_double("gradient_threshold");
+    settings_.photometric_noise = p.get_double("photometric_noise");
+    settings_.huber_threshold = p.get_double("huber_threshold");
+    settings_.outlier_threshold = p.get_double("outlier_threshold");
+    settings_.max_iterations = static_cast<int>(p.get_int("max_iterations"));
+    settings_.initial_inverse_depth = p.get_double("initial_inverse_depth");
+    settings_.initial_inverse_depth_stddev = p.get_double("initial_inverse_depth_stddev");
+    settings_.min_inverse_depth = p.get_double("min_inverse_depth");
+    settings_.max_inverse_depth = p.get_double("max_inverse_depth");
+    settings_.epipolar_line_stddev_px = p.get_double("epipolar_line_stddev_px");
+    settings_.max_search_px = p.get_double("max_search_px");
+    settings_.min_parallax_rad = p.get_double("min_parallax_rad");
+    settings_.converged_relative_stddev = p.get_double("converged_relative_stddev");
+    settings_.keyframe_distance_m = p.get_double("keyframe_distance_m");
+    settings_.keyframe_parallax_px = p.get_double("keyframe_parallax_px");
+    settings_.keyframe_min_visible_share = p.get_double("keyframe_min_visible_share");
+    settings_.min_inlier_share = p.get_double("min_inlier_share");
+    settings_.min_inliers = static_cast<int>(p.get_int("min_inliers"));
+    settings_.max_residual_rms = p.get_double("max_residual_rms");
+    settings_.max_lost_frames = static_cast<int>(p.get_int("max_lost_frames"));
+    settings_.init_converged_share = p.get_double("init_converged_share");
+    settings_.scale_drift_per_keyframe = p.get_double("scale_drift_per_keyframe");
+    settings_.wheel_scale_stddev = p.get_double("wheel_scale_stddev");
+    settings_.floor_scale = p.get_bool("floor_scale");
+    settings_.min_floor_points = static_cast<int>(p.get_int("min_floor_points"));
+    settings_.min_scale_baseline_m = p.get_double("min_scale_baseline_m");
+    settings_.camera_height_m = p.get_double("camera_height_m");
+    settings_.planar_motion = p.get_bool("planar_motion");
+    if (settings_.min_inverse_depth >= settings_.max_inverse_depth) {
+      return omniflow::Status::error(
+          fmt::format("min_inverse_depth ({}) must be below max_inverse_depth ({})",
+                      settings_.min_inverse_depth, settings_.max_inverse_depth));
+    }
+    lost_is_failure_ = p.get_bool("lost_is_failure");
+    origin_ = {p.get_double("origin_x_m"), p.get_double("origin_z_m"),
+               p.get_double("origin_theta_rad")};
+    odometry_ = origin_;
+    kinematics_.emplace(omniflow::omni_kinematics_from(p));
+    image_in_ = context.input<omniflow::Image>("image");
+    wheels_in_ = context.input<omniflow::WheelSpeeds>("wheel_speeds");
+    camera_pose_out_ = context.output<omniflow::Pose3>("camera_pose");
+    robot_pose_out_ = context.output<omniflow::PlanarPose>("robot_pose");
+    points_out_ = context.output<omniflow::PointSet>("keyframe_points");
+    status_out_ = context.output<omniflow::VisualOdometryStatus>("status");
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status stop() override {
+    fmt::print(
+        stderr,
+        "direct_vo: {} frames, {} with a pose ({:.1f} %), {} lost, {} keyframes, {} with the "
+        "position from the wheels, last scale correction {:.4f} +- {:.4f}\n",
+        frames_, tracked_, frames_ ? 100.0 * tracked_ / frames_ : 0.0, lost_, keyframes_,
+        wheel_assisted_, last_scale_, last_scale_stddev_);
+    if (lost_ > 0 && lost_is_failure_) {
+      return omniflow::Status::error(fmt::format(
+          "tracking was lost on {} of {} frames (the first: frame {}); see the status port for "
+          "each (lost_is_failure: false accepts it)",
+          lost_, frames_, first_lost_frame_));
+    }
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status tick(const omniflow::TickContext&) override {
+    if (!image_in_.fresh() || image_in_.get() == nullptr) return omniflow::Status::ok();
+    const omniflow::Image& image = *image_in_.get();
+    if (image.format != omniflow::PixelFormat::kMono8) {
+      return omniflow::Status::error(
+          fmt::format("direct_vo takes Mono8 images; frame {} has format {}",
+                      image.header.sequence_number, static_cast<int>(image.format)));
+    }
+    if (!(image.intrinsics.fx_px > 0.0) || !(image.intrinsics.fy_px > 0.0)) {
+      return omniflow::Status::error(fmt::format(
+          "frame {} carries no intrinsics (fx = {}, fy = {}): direct_vo needs a calibrated "
+          "camera (camera_sequence, camera_v4l2 and camera_sim give them)",
+          image.header.sequence_number, image.intrinsics.fx_px, image.intrinsics.fy_px));
+    }
+    if (image.data.size() < static_cast<std::size_t>(image.stride_bytes) * image.height_px ||
+        image.stride_bytes < image.width_px) {
+      return omniflow::Status::error(fmt::format(
+          "frame {}: {} bytes do not hold {}x{} pixels at stride {}", image.header.sequence_number,
+          image.data.size(), image.width_px, image.height_px, image.stride_bytes));
+    }
+    if (!vo_) {
+      // The first frame fixes the size: this is the one tick that allocates.
+      try {
+        vo_ = std::make_unique<vo::DirectVisualOdometry>(
+            settings_, static_cast<int>(image.width_px), static_cast<int>(image.height_px),
+            vo::Intrinsics{image.intrinsics.fx_px, image.intrinsics.fy_px, image.intrinsics.cx_px,
+                           image.intrinsics.cy_px});
+      } catch (const std::exception& e) {
+        return omniflow::Status::error(fmt::format("frame {} ({}x{}): {}",
+                                                   image.header.sequence_number, image.width_px,
+                                                   image.height_px, e.what()));
+      }
+      points_out_.write().points.reserve(static_cast<std::size_t>(settings_.point_count));
+    } else if (static_cast<int>(image.width_px) != vo_->width() ||
+               static_cast<int>(image.height_px) != vo_->height()) {
+      return omniflow::Status::error(
+          fmt::format("frame {} is {}x{}, the earlier ones {}x{}: one camera per direct_vo node",
+                      image.header.sequence_number, image.width_px, image.height_px, vo_->width(),
+                      vo_->height()));
+    }
+    const vo::GroundPose* odometry = integrate_wheels(image.header.stamp_ns);
+    const vo::FrameResult result =
+        vo_->process(image.data.data(), static_cast<int>(image.stride_bytes), odometry, origin_);
+    ++frames_;
+    tracked_ += result.pose_valid ? 1 : 0;
+    wheel_assisted_ += result.wheel_assisted ? 1 : 0;
+    if (result.state == omniflow::VisualOdometryState::kLost) {
+      if (lost_ == 0) first_lost_frame_ = image.header.sequence_number;
+      ++lost_;
+    }
+    last_scale_ = result.scale;
+    last_scale_stddev_ = result.scale_stddev;
+    keyframes_ = result.keyframe_index + 1;
+    const omniflow::Header world_header{image.header.stamp_ns, image.header.sequence_number,
+                                        omniflow::Frame::kWorld};
+    if (result.pose_valid) {
+      omniflow::Pose3& pose = camera_pose_out_.write();
+      pose.header = world_header;
+      pose.child_frame = omniflow::Frame::kCamera;
+      const Eigen::Vector3d& t = result.world_from_camera.translation;
+      pose.position_m = {t.x(), t.y(), t.z()};
+      const Eigen::Quaterniond q(result.world_from_camera.rotation);
+      pose.orientation_wxyz = {q.w(), q.x(), q.y(), q.z()};
+      omniflow::PlanarPose& robot = robot_pose_out_.write();
+      robot.header = world_header;
+      robot.x_m = result.robot.x_m;
+      robot.z_m = result.robot.z_m;
+      robot.theta_rad = result.robot.theta_rad;
+    }
+    if (result.keyframe_finished) {
+      omniflow::PointSet& set = points_out_.write();
+      set.header = world_header;
+      set.header.sequence_number = result.keyframe_index - 1;
+      set.points.clear();
+      for (const Eigen::Vector3f& p : vo_->finished_keyframe_points())
+        set.points.push_back({p.x(), p.y(), p.z()});
+    }
+    omniflow::VisualOdometryStatus& status = status_out_.write();
+    status.header = {image.header.stamp_ns, image.header.sequence_number, omniflow::Frame::kCamera};
+    status.state = result.state;
+    status.keyframe_index = result.keyframe_index;
+    status.points = result.points;
+    status.inliers = result.inliers;
+    status.converged_points = result.converged_points;
+    status.residual_rms = result.residual_rms;
+    status.scale = result.scale;
+    status.scale_stddev = result.scale_stddev;
+    status.lost_frames = result.lost_frames;
+    status.wheel_assisted = result.wheel_assisted;
+    return omniflow::Status::ok();
+  }
+
+ private:
+  /// Wheel odometry at the image's stamp: eq. 6 inverted, integrated by the trapezoid rule
+  /// between frames (the encoder rate is higher than the camera's, but the motors' lag keeps the
+  /// speeds smooth over a frame). nullptr when no encoder is connected.
+  const vo::GroundPose* integrate_wheels(std::int64_t stamp_ns) {
+    const omniflow::WheelSpeeds* wheels = wheels_in_.get();
+    if (wheels == nullptr) return nullptr;
+    const omniflow::BodyTwist twist = kinematics_->twist(wheels->wheel_rad_per_s);
+    if (last_stamp_ns_) {
+      const double dt = static_cast<double>(stamp_ns - *last_stamp_ns_) * 1e-9;
+      const double vx = 0.5 * (twist.vx_m_per_s + last_twist_.vx_m_per_s);
+      const double vz = 0.5 * (twist.vz_m_per_s + last_twist_.vz_m_per_s);
+      const double omega = 0.5 * (twist.omega_rad_per_s + last_twist_.omega_rad_per_s);
+      const double heading = odometry_.theta_rad + 0.5 * omega * dt;
+      // Robot frame: vx forward, vz to the left; world: forward (cos t, sin t), left
+      // (-sin t, cos t).
+      odometry_.x_m += (vx * std::cos(heading) - vz * std::sin(heading)) * dt;
+      odometry_.z_m += (vx * std::sin(heading) + vz * std::cos(heading)) * dt;
+      odometry_.theta_rad += omega * dt;
+    }
+    last_stamp_ns_ = stamp_ns;
+    last_twist_ = twist;
+    return &odometry_;
+  }
+
+  vo::Settings settings_;
+  bool lost_is_failure_ = true;
+  std::uint64_t frames_ = 0, tracked_ = 0, lost_ = 0, wheel_assisted_ = 0;
+  std::uint32_t first_lost_frame_ = 0, keyframes_ = 0;
+  double last_scale_ = 1.0, last_scale_stddev_ = 0.0;
+  vo::GroundPose origin_, odometry_;
+  std::optional<omniflow::OmniKinematics> kinematics_;
+  std::optional<std::int64_t> last_stamp_ns_;
+  omniflow::BodyTwist last_twist_;
+  std::unique_ptr<vo::DirectVisualOdometry> vo_;
+  omniflow::Input<omniflow::Image> image_in_;
+  omniflow::Input<omniflow::WheelSpeeds> wheels_in_;
+  omniflow::Output<omniflow::Pose3> camera_pose_out_;
+  omniflow::Output<omniflow::PlanarPose> robot_pose_out_;
+  omniflow::Output<omniflow::PointSet> points_out_;
+  omniflow::Output<omniflow::VisualOdometryStatus> status_out_;
+};
+
+}  // namespace
+
+OMNIFLOW_PLUGIN(DirectVoNode, "direct_vo", "0.1.0",
+                "Direct monocular visual odometry (paper section II.A-B), metric scale from the "
+                "wheels",
+                kParams, kPorts)

@@ -1,0 +1,439 @@
+// direct_vo: synthetic cases with exact answers, rendered by camera_sim's renderer.
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <vector>
+
+#include <fmt/format.h>
+#include <catch2/catch.hpp>
+
+#include "graph_harness.hpp"
+#include "omniflow/trajectory_eval.hpp"
+#include "renderer.hpp"
+#include "sensor_effects.hpp"
+#include "visual_odometry.hpp"
+#include "world.hpp"
+
+namespace {
+
+namespace vo = omniflow::direct_vo;
+namespace sim = omniflow::camera_sim;
+const std::filesystem::path kWorld =
+    std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/worlds/warehouse.yaml";
+
+const sim::World& warehouse() {
+  static const sim::World world = sim::load_world(kWorld);
+  return world;
+}
+
+/// Renders the warehouse's camera view from a robot pose, with camera_sim's sensor effects.
+class Camera final {
+ public:
+  explicit Camera(double noise = 2.0, std::uint64_t seed = 1)
+      : renderer_(warehouse(), model()),
+        effects_(model(), {noise, 0.0, 10.0, 0.2, seed}),
+        radiance_(640 * 480),
+        depth_(640 * 480),
+        image_(640 * 480) {}
+  static sim::CameraModel model() { return {}; }
+  static vo::Intrinsics intrinsics() { return {320.0, 320.0, 319.5, 239.5}; }
+  const std::vector<std::uint8_t>& render(const vo::GroundPose& pose, double gain = 1.0) {
+    renderer_.render(pose.x_m, pose.z_m, pose.theta_rad, radiance_.data(), depth_.data());
+    for (float& r : radiance_)
+      r *= static_cast<float>(gain);
+    effects_.apply(radiance_.data(), frame_ * 16'666'667, frame_, image_.data());
+    ++frame_;
+    return image_;
+  }
+  const std::vector<float>& depth() const { return depth_; }
+
+ private:
+  sim::Renderer renderer_;
+  sim::SensorEffects effects_;
+  std::vector<float> radiance_, depth_;
+  std::vector<std::uint8_t> image_;
+  std::uint64_t frame_ = 0;
+};
+
+vo::Settings settings() {
+  return vo::Settings{};
+}
+
+}  // namespace
+
+TEST_CASE("a known motion between two rendered frames is recovered") {
+  Camera camera;
+  const vo::GroundPose start{3.0, 2.5, 0.3};
+  const vo::GroundPose moved{3.12, 2.55, 0.36};
+  vo::Settings s = settings();
+  s.planar_motion = GENERATE(false, true);
+  INFO("planar motion: " << s.planar_motion);
+  vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+  (void)odometry.process(camera.render(start).data(), 640, nullptr, start);
+  odometry.set_keyframe_depths(camera.depth().data(), 0.01);
+  const vo::FrameResult result = odometry.process(camera.render(moved).data(), 640, nullptr, start);
+  REQUIRE(result.pose_valid);
+  INFO(fmt::format("estimated ({}, {}, {}), inliers {}/{}, rms {}", result.robot.x_m,
+                   result.robot.z_m, result.robot.theta_rad, result.inliers, result.points,
+                   result.residual_rms));
+  CHECK(std::abs(result.robot.x_m - moved.x_m) < 0.005);
+  CHECK(std::abs(result.robot.z_m - moved.z_m) < 0.005);
+  CHECK(std::abs(result.robot.theta_rad - moved.theta_rad) < 0.002);
+}
+
+TEST_CASE("SE(3) exp: a rotation about y by a known angle, and a screw motion") {
+  vo::Vector6d delta = vo::Vector6d::Zero();
+  delta(4) = 0.3;  // omega about y
+  const vo::SE3 r = vo::SE3::exp(delta);
+  CHECK(r.rotation(0, 0) == Approx(std::cos(0.3)));
+  CHECK(r.rotation(0, 2) == Approx(std::sin(0.3)));
+  CHECK(r.translation.norm() == Approx(0.0).margin(1e-15));
+  delta << 1.0, 0.0, 0.0, 0.0, 0.0, M_PI;  // half a turn about z while moving along x
+  const vo::SE3 screw = vo::SE3::exp(delta);
+  // V = I + (1 - cos t)/t^2 [w]x + (t - sin t)/t^3 [w]x^2 applied to (1, 0, 0): (0, 2/pi, 0).
+  CHECK(screw.translation.x() == Approx(0.0).margin(1e-12));
+  CHECK(screw.translation.y() == Approx(2.0 / M_PI));
+  CHECK((screw * screw.inverse()).translation.norm() == Approx(0.0).margin(1e-12));
+}
+
+TEST_CASE("eq. 3 fuses two inverse depths as the paper writes it") {
+  // Hand-computed: prior N(0.5, 0.04), observation N(0.3, 0.01):
+  // mean = (0.04 * 0.3 + 0.01 * 0.5) / 0.05 = 0.34, variance = 0.04 * 0.01 / 0.05 = 0.008.
+  const vo::InverseDepth fused = vo::fuse({0.5, 0.04}, {0.3, 0.01});
+  CHECK(fused.mean == Approx(0.34));
+  CHECK(fused.variance == Approx(0.008));
+  // Symmetric, and an uninformative prior leaves the observation.
+  const vo::InverseDepth swapped = vo::fuse({0.3, 0.01}, {0.5, 0.04});
+  CHECK(swapped.mean == Approx(fused.mean));
+  const vo::InverseDepth vague = vo::fuse({1.0, 1e12}, {0.25, 0.01});
+  CHECK(vague.mean == Approx(0.25));
+  CHECK(vague.variance == Approx(0.01));
+}
+
+TEST_CASE("depths converge to the rendered ones on a wheel-odometry baseline") {
+  Camera camera;
+  vo::GroundPose pose{14.0, 4.5, M_PI / 2};  // looking up the cross aisle
+  vo::Settings s = settings();
+  s.init_converged_share = 1.0;  // stay in initialisation: the poses come from the odometry
+  vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+  (void)odometry.process(camera.render(pose).data(), 640, &pose);
+  const std::vector<float> true_depth = camera.depth();
+  for (int i = 1; i <= 48; ++i) {
+    pose.z_m += 0.5 / 60;
+    const vo::FrameResult r = odometry.process(camera.render(pose).data(), 640, &pose);
+    REQUIRE(r.state == omniflow::VisualOdometryState::kInitializing);
+    REQUIRE_FALSE(r.pose_valid);
+  }
+  std::vector<double> ratios;
+  for (const auto& point : odometry.keyframe_points()) {
+    if (!point.converged) continue;
+    const float depth =
+        true_depth[static_cast<std::size_t>(point.v) * 640 + static_cast<std::size_t>(point.u)];
+    ratios.push_back(1.0 / point.inverse_depth / depth);
+  }
+  REQUIRE(ratios.size() > 600);
+  std::sort(ratios.begin(), ratios.end());
+  const auto quantile = [&](double q) {
+    return ratios[static_cast<std::size_t>(q * static_cast<double>(ratios.size() - 1))];
+  };
+  INFO(fmt::format("{} converged; depth ratio quantiles 10/50/90 %: {:.3f} {:.4f} {:.3f}",
+                   ratios.size(), quantile(0.1), quantile(0.5), quantile(0.9)));
+  CHECK(std::abs(quantile(0.5) - 1.0) < 0.01);  // metric, unbiased
+  CHECK(quantile(0.1) > 0.85);
+  CHECK(quantile(0.9) < 1.15);
+}
+
+TEST_CASE("a pure rotation is tracked and triangulates nothing") {
+  Camera camera;
+  const vo::GroundPose start{5.0, 5.25, 0.0};
+  vo::DirectVisualOdometry odometry(settings(), 640, 480, Camera::intrinsics());
+  (void)odometry.process(camera.render(start).data(), 640, nullptr, start);
+  odometry.set_keyframe_depths(camera.depth().data(), 0.05);
+  std::vector<float> before;
+  for (const auto& p : odometry.keyframe_points())
+    before.push_back(p.inverse_depth);
+  vo::GroundPose turned = start;
+  for (int i = 1; i <= 10; ++i) {
+    turned.theta_rad += 0.01;  // 0.6 rad/s at 60 Hz
+    const vo::FrameResult r = odometry.process(camera.render(turned).data(), 640, nullptr, start);
+    REQUIRE(r.pose_valid);
+    CHECK(odometry.depth_updates_last_frame() == 0);
+    CHECK(std::abs(r.robot.theta_rad - turned.theta_rad) < 0.002);
+    CHECK(std::hypot(r.robot.x_m - start.x_m, r.robot.z_m - start.z_m) < 0.01);
+  }
+  REQUIRE(odometry.keyframe_points().size() == before.size());
+  for (std::size_t i = 0; i < before.size(); ++i)
+    REQUIRE(odometry.keyframe_points()[i].inverse_depth == before[i]);
+}
+
+TEST_CASE("a frame with its exposure doubled still tracks") {
+  Camera camera;
+  const vo::GroundPose start{6.0, 8.75, 0.0};
+  const vo::GroundPose moved{6.05, 8.75, 0.01};
+  vo::DirectVisualOdometry odometry(settings(), 640, 480, Camera::intrinsics());
+  (void)odometry.process(camera.render(start, 0.6).data(), 640, nullptr, start);
+  odometry.set_keyframe_depths(camera.depth().data(), 0.02);
+  const vo::FrameResult r = odometry.process(camera.render(moved, 1.2).data(), 640, nullptr, start);
+  REQUIRE(r.pose_valid);
+  CHECK(std::abs(r.robot.x_m - moved.x_m) < 0.01);
+  CHECK(std::abs(r.robot.theta_rad - moved.theta_rad) < 0.003);
+}
+
+TEST_CASE("black and constant frames give no pose") {
+  Camera camera;
+  const vo::GroundPose start{6.0, 8.75, 0.0};
+  const std::vector<std::uint8_t> black(640 * 480, 0), grey(640 * 480, 128);
+  SECTION("as the first frame: waiting, nothing to track") {
+    vo::DirectVisualOdometry odometry(settings(), 640, 480, Camera::intrinsics());
+    for (const auto* frame : {&black, &grey}) {
+      const vo::FrameResult r = odometry.process(frame->data(), 640, nullptr, start);
+      CHECK(r.state == omniflow::VisualOdometryState::kWaitingForImage);
+      CHECK_FALSE(r.pose_valid);
+    }
+    // A real frame afterwards starts it.
+    CHECK(odometry.process(camera.render(start).data(), 640, nullptr, start).state ==
+          omniflow::VisualOdometryState::kInitializing);
+  }
+  SECTION("while tracking: lost, counted, then found again") {
+    vo::DirectVisualOdometry odometry(settings(), 640, 480, Camera::intrinsics());
+    (void)odometry.process(camera.render(start).data(), 640, nullptr, start);
+    odometry.set_keyframe_depths(camera.depth().data(), 0.02);
+    REQUIRE(odometry.process(camera.render(start).data(), 640, nullptr, start).pose_valid);
+    for (const auto* frame : {&black, &grey}) {
+      const vo::FrameResult r = odometry.process(frame->data(), 640, nullptr, start);
+      CHECK(r.state == omniflow::VisualOdometryState::kLost);
+      CHECK_FALSE(r.pose_valid);
+    }
+    const vo::FrameResult back = odometry.process(camera.render(start).data(), 640, nullptr, start);
+    CHECK(back.pose_valid);
+    CHECK(back.lost_frames == 2);
+    CHECK(std::hypot(back.robot.x_m - start.x_m, back.robot.z_m - start.z_m) < 0.01);
+  }
+}
+
+TEST_CASE("a sequence that loses track reports it and reinitialises") {
+  Camera camera;
+  vo::Settings s = settings();
+  s.max_lost_frames = 3;
+  vo::GroundPose pose{3.0, 5.25, 0.0};
+  vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+  std::uint64_t noise_state = 12345;
+  std::vector<std::uint8_t> noise(640 * 480);
+  int lost = 0, initializing_after_loss = 0;
+  for (int i = 0; i < 150; ++i) {
+    pose.x_m += 0.5 / 60;
+    const bool covered = i >= 50 && i < 56;  // a hand over the lens: random noise
+    const std::uint8_t* frame;
+    if (covered) {
+      for (auto& p : noise) {
+        noise_state = noise_state * 6364136223846793005ULL + 1442695040888963407ULL;
+        p = static_cast<std::uint8_t>(noise_state >> 56);
+      }
+      frame = noise.data();
+    } else {
+      frame = camera.render(pose).data();
+    }
+    const vo::FrameResult r = odometry.process(frame, 640, &pose);
+    if (covered) {
+      CHECK_FALSE(r.pose_valid);
+      lost += r.state == omniflow::VisualOdometryState::kLost ? 1 : 0;
+      initializing_after_loss += r.state == omniflow::VisualOdometryState::kInitializing ? 1 : 0;
+    }
+    if (i == 149) {
+      CHECK(r.lost_frames >= 4);
+      // Reinitialised on the wheels: tracking again, where the robot is.
+      CHECK(r.pose_valid);
+      CHECK(std::hypot(r.robot.x_m - pose.x_m, r.robot.z_m - pose.z_m) < 0.05);
+    }
+  }
+  CHECK(lost >= 4);
+  CHECK(initializing_after_loss >= 1);
+}
+
+TEST_CASE("metric scale from the wheels: a straight drive comes out in metres") {
+  Camera camera;
+  vo::Settings s = settings();
+  s.planar_motion = true;
+  s.floor_scale = GENERATE(false, true);
+  INFO("floor scale: " << s.floor_scale);
+  vo::GroundPose pose{3.0, 5.25, 0.0};
+  const vo::GroundPose start = pose;
+  vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+  vo::FrameResult last;
+  int keyframes = 0;
+  for (int i = 0; i < 300; ++i) {  // 2.5 m at 0.5 m/s
+    pose.x_m = start.x_m + 0.5 * i / 60.0;
+    // Wheels that read 3 % long: the scale must come out of the images and the floor
+    // (floor on) or carry the wheels' bias (floor off), never be the VO's arbitrary unit.
+    vo::GroundPose wheel = pose;
+    wheel.x_m = start.x_m + 1.03 * (pose.x_m - start.x_m);
+    last = odometry.process(camera.render(pose).data(), 640, &wheel);
+    keyframes += last.keyframe_finished ? 1 : 0;
+  }
+  REQUIRE(last.pose_valid);
+  CHECK(keyframes >= 4);
+  const double travelled = last.robot.x_m - start.x_m;
+  INFO("travelled " << travelled << " m of 2.49 m; scale " << last.scale << " +- "
+                    << last.scale_stddev);
+  CHECK(std::abs(travelled - (pose.x_m - start.x_m)) < 0.06 * 2.49);
+  CHECK(last.scale_stddev > 0.0);
+  CHECK(last.scale_stddev < 0.05);
+}
+
+namespace {
+std::vector<omniflow::evaluation::StampedPose> to_trajectory(
+    const std::vector<omniflow::Pose3>& poses) {
+  std::vector<omniflow::evaluation::StampedPose> out;
+  for (const auto& pose : poses) {
+    omniflow::evaluation::StampedPose p;
+    p.time_s = static_cast<double>(pose.header.stamp_ns) * 1e-9;
+    p.position = {pose.position_m[0], pose.position_m[1], pose.position_m[2]};
+    p.orientation = Eigen::Quaterniond(pose.orientation_wxyz[0], pose.orientation_wxyz[1],
+                                       pose.orientation_wxyz[2], pose.orientation_wxyz[3]);
+    out.push_back(p);
+  }
+  return out;
+}
+}  // namespace
+
+TEST_CASE("the warehouse tour's VO: metres, no loss, bit-identical with 1 and 4 threads") {
+  const std::filesystem::path graph =
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/vo_warehouse_sim.yaml";
+  std::map<std::string, std::uint64_t> first;
+  for (int threads : {1, 4}) {
+    INFO(threads << " threads");
+    auto outcome = omniflow::testing::run_graph_file(
+        graph, {"scheduler.duration_s=8", "scheduler.threads=" + std::to_string(threads),
+                "mission.report_png=''"});
+    REQUIRE(outcome.error.empty());
+    const auto& estimate = outcome.poses3["vo.camera_pose"];
+    const auto& truth = outcome.poses3["camera.camera_pose"];
+    REQUIRE(truth.size() > 450);                     // 8 s at 60 Hz
+    CHECK(estimate.size() > truth.size() * 8 / 10);  // all but the initialisation
+    const auto errors =
+        omniflow::evaluation::evaluate_trajectory(to_trajectory(estimate), to_trajectory(truth),
+                                                  omniflow::evaluation::Alignment::kNone, 0.001);
+    INFO("ATE without any alignment " << errors.ate_rmse_m << " m");
+    CHECK(errors.ate_rmse_m < 0.05);  // in the simulation's own frame and in metres
+    for (const char* channel :
+         {"vo.camera_pose", "vo.robot_pose", "vo.status", "vo.keyframe_points"}) {
+      INFO(channel);
+      REQUIRE(outcome.digests.count(channel) == 1);
+      if (threads == 1) {
+        first[channel] = outcome.digests[channel];
+      } else {
+        CHECK(outcome.digests[channel] == first[channel]);
+      }
+    }
+  }
+}
+
+TEST_CASE("images direct_vo cannot use are refused, naming the frame and the cause") {
+  const std::string yaml = R"(
+scheduler: {base_rate_hz: 100, duration_s: 0.2}
+nodes:
+  - {name: camera, plugin: synthetic_camera, rate_hz: 10, params: {width_px: 64, height_px: 48}}
+  - {name: vo, plugin: direct_vo, trigger: image, deadline_s: 0}
+connections:
+  - camera.image -> vo.image
+)";
+  const auto outcome = omniflow::testing::run_graph(yaml);
+  REQUIRE(outcome.reason == omniflow::StopReason::kNodeFailure);
+  const std::string failure =
+      outcome.scheduler->node_failure(outcome.scheduler->graph().find_node("vo"));
+  INFO(failure);
+  CHECK(failure.find("frame 0 carries no intrinsics") != std::string::npos);
+  CHECK(omniflow::testing::check_graph(R"(
+scheduler: {base_rate_hz: 100, duration_s: 0.2}
+nodes:
+  - {name: vo, plugin: direct_vo, trigger: image, deadline_s: 0,
+     params: {min_inverse_depth: 0.5, max_inverse_depth: 0.2}}
+  - {name: camera, plugin: synthetic_camera, rate_hz: 10}
+connections:
+  - camera.image -> vo.image
+)")
+            .find("error") ==
+        std::string::npos);  // ranges are each valid; configure refuses the pair
+  const auto refused = omniflow::testing::run_graph(R"(
+scheduler: {base_rate_hz: 100, duration_s: 0.2}
+nodes:
+  - {name: camera, plugin: synthetic_camera, rate_hz: 10}
+  - {name: vo, plugin: direct_vo, trigger: image, deadline_s: 0,
+     params: {min_inverse_depth: 0.5, max_inverse_depth: 0.2}}
+connections:
+  - camera.image -> vo.image
+)");
+  CHECK(refused.error.find("min_inverse_depth (0.5) must be below max_inverse_depth (0.2)") !=
+        std::string::npos);
+}
+
+namespace {
+const std::filesystem::path kData = std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "../shared/data";
+const std::filesystem::path kSequenceGraph =
+    std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/vo_sequence.yaml";
+}  // namespace
+
+TEST_CASE("EuRoC V1_01 at rest: VO reports almost no motion and makes no new keyframes") {
+  if (!std::filesystem::exists(kData / "euroc_v101_95")) FAIL("missing " << kData);
+  auto outcome = omniflow::testing::run_graph_file(
+      kSequenceGraph, {"camera.path=" + (kData / "euroc_v101_95").string(),
+                       "camera.calibration=" + std::string(OMNIFLOW_SOURCE_DIR) +
+                           "/config/cameras/euroc_cam0.yaml"});
+  REQUIRE(outcome.reason == omniflow::StopReason::kFinished);
+  const auto& poses = outcome.poses3["vo.camera_pose"];
+  const auto& status = outcome.vo_status["vo.status"];
+  // 95 frames; the last one's status would become visible 30 ms after the end of the sequence
+  // ended the run (docs/scheduler.md, section 7), so 94 arrive.
+  REQUIRE(status.size() >= 94);
+  // Published on all but a few frames: the first, and those whose (tiny) estimated motion would
+  // already depend on the unconverged depths.
+  CHECK(poses.size() >= 75);
+  CHECK(status.back().lost_frames == 0);
+  CHECK(status.back().keyframe_index == 0);  // no keyframe churn
+  double drift = 0.0;
+  for (const auto& p : poses) {
+    drift = std::max(drift, std::hypot(p.position_m[0] - poses.front().position_m[0],
+                                       p.position_m[1] - poses.front().position_m[1],
+                                       p.position_m[2] - poses.front().position_m[2]));
+  }
+  INFO("largest distance from the first pose: " << drift);
+  // In the map's unit, the paper's mu = 1 (a metre at the prior): the room is a few metres away,
+  // so this is well under a centimetre.
+  CHECK(drift < 0.005);
+  CHECK(outcome.scheduler->node_state(outcome.scheduler->graph().find_node("vo")) ==
+        omniflow::NodeState::kStopped);
+}
+
+TEST_CASE("TUM fr1_rpy: tracked where it says so, the loss reported and the run failed") {
+  if (!std::filesystem::exists(kData / "tum_fr1_rpy_200")) FAIL("missing " << kData);
+  auto outcome = omniflow::testing::run_graph_file(kSequenceGraph, {});
+  const auto estimate = to_trajectory(outcome.poses3["vo.camera_pose"]);
+  const auto truth = to_trajectory(outcome.poses3["camera.ground_truth"]);
+  REQUIRE(estimate.size() > 60);
+  const auto errors = omniflow::evaluation::evaluate_trajectory(
+      estimate, truth, omniflow::evaluation::Alignment::kSim3, 0.02);
+  INFO(estimate.size() << " poses; ATE after Sim(3) " << errors.ate_rmse_m << " m");
+  CHECK(errors.ate_rmse_m < 0.08);  // no silent divergence in what was published
+  // Rolling shutter and 1 rad/s: frames are lost, and the run says so (lost_is_failure).
+  CHECK(outcome.error.find("tracking was lost on") != std::string::npos);
+}
+
+TEST_CASE("a recorded VO run replays bit for bit, and a changed VO parameter is located") {
+  if (!std::filesystem::exists(kData / "euroc_v101_95")) FAIL("missing " << kData);
+  const auto dir = omniflow::testing::make_temp_dir("vo-replay");
+  const auto log = dir / "euroc.mcap";
+  const std::string sequence =
+      fmt::format("--set camera.path={} --set camera.calibration={}/config/cameras/euroc_cam0.yaml",
+                  (kData / "euroc_v101_95").string(), OMNIFLOW_SOURCE_DIR);
+  std::string output;
+  REQUIRE(omniflow::testing::run_cli(fmt::format("run -q {} {} --record {}",
+                                                 kSequenceGraph.string(), sequence, log.string()),
+                                     output) == 0);
+  INFO(output);
+  CHECK(omniflow::testing::run_cli("replay " + log.string() + " --verify", output) == 0);
+  CHECK(output.find("0 differ") != std::string::npos);
+  CHECK(omniflow::testing::run_cli(
+            "replay " + log.string() + " --verify --set vo.photometric_noise=3.5", output) == 6);
+  CHECK(output.find("first divergence: node 'vo'") != std::string::npos);
+  std::filesystem::remove_all(dir);
+}

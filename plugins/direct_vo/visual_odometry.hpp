@@ -1,0 +1,197 @@
+// Direct monocular visual odometry (paper section II.A-B): SE(3) tracking by Levenberg-Marquardt
+// on the weighted photometric error of eq. 2, per-pixel inverse depth N(mu, sigma^2) refined by
+// epipolar stereo and fused by eq. 3, keyframes chained as in Fig. 1 and eq. 4, the robot pose of
+// eq. 7, and metric scale from the wheel odometry. The plain class the node, the tests and the
+// benchmark drive; README.md says where it follows the paper and where it goes further.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "image_pyramid.hpp"
+#include "omniflow/messages.hpp"
+#include "point_selection.hpp"
+#include "se3.hpp"
+
+namespace omniflow::direct_vo {
+
+/// An inverse depth N(mu, sigma^2).
+struct InverseDepth final {
+  double mean;
+  double variance;
+};
+
+/// Eq. 3: the fusion of a prior N(mu_p, sigma_p^2) with an observation N(mu_o, sigma_o^2),
+/// N((sigma_p^2 mu_o + sigma_o^2 mu_p) / (sigma_p^2 + sigma_o^2),
+///   sigma_p^2 sigma_o^2 / (sigma_p^2 + sigma_o^2)).
+inline InverseDepth fuse(const InverseDepth& prior, const InverseDepth& observation) {
+  const double sum = prior.variance + observation.variance;
+  return {(prior.variance * observation.mean + observation.variance * prior.mean) / sum,
+          prior.variance * observation.variance / sum};
+}
+
+/// Every tunable of the method, in the units of the node's parameters (README.md).
+struct Settings final {
+  int pyramid_levels = 4;
+  int point_count = 2000;
+  int block_px = 32;
+  double gradient_threshold = 7.0;     ///< T_g, grey levels per pixel above the block median.
+  double photometric_noise = 3.0;      ///< sigma_I of eq. 2, grey levels.
+  double huber_threshold = 2.0;        ///< Huber k on the eq. 2-weighted residual.
+  double outlier_threshold = 20.0;     ///< RMS residual over a point's pattern, grey levels.
+  int max_iterations = 8;              ///< LM iterations per pyramid level.
+  double initial_inverse_depth = 1.0;  ///< mu at creation, 1/m (the paper's 1).
+  double initial_inverse_depth_stddev = 1.0;  ///< sigma at creation, 1/m.
+  double min_inverse_depth = 0.01;            ///< 1/m: nothing beyond 100 m.
+  double max_inverse_depth = 10.0;            ///< 1/m: nothing nearer than 0.1 m.
+  double epipolar_line_stddev_px = 0.5;       ///< Pose error as a shift of the epipolar line.
+  double max_search_px = 80.0;
+  double min_parallax_rad = 0.005;          ///< No depth update below this angle.
+  double converged_relative_stddev = 0.1;   ///< sigma / mu under which a depth is converged.
+  double keyframe_distance_m = 0.4;         ///< The paper's rule: a fixed distance travelled.
+  double keyframe_parallax_px = 30.0;       ///< Mean translational flow since the keyframe.
+  double keyframe_min_visible_share = 0.7;  ///< New keyframe when fewer points are in view.
+  double min_inlier_share = 0.5;            ///< Tracking checks: share of visible points...
+  int min_inliers = 60;                     ///< ...and count that must pass the outlier test.
+  double max_residual_rms = 15.0;           ///< ...and the inliers' RMS residual, grey levels.
+  int max_lost_frames = 10;                 ///< Lost this long: reinitialise.
+  double init_converged_share = 0.4;        ///< Initialised when this share has converged.
+  double scale_drift_per_keyframe = 0.02;   ///< Prior std of the map's scale change, per KF.
+  double wheel_scale_stddev = 0.03;         ///< Std of one interval's wheel/VO length ratio.
+  double min_scale_baseline_m = 0.1;        ///< Wheel baseline an interval needs to count.
+  bool floor_scale = true;                  ///< Also measure the scale on the floor plane.
+  int min_floor_points = 30;                ///< Floor inliers a floor measurement needs.
+  double camera_height_m = 0.3;             ///< Optical centre above the floor.
+  bool planar_motion = false;               ///< Track x, z, yaw only (a robot on a floor).
+};
+
+struct FrameResult final {
+  VisualOdometryState state = VisualOdometryState::kWaitingForImage;
+  bool pose_valid = false;  ///< False: the tracker does not trust this frame; publish nothing.
+  SE3 world_from_camera;    ///< Metres, world frame (the first keyframe's robot pose given).
+  GroundPose robot;         ///< Eq. 7.
+  std::uint32_t keyframe_index = 0;
+  std::uint32_t points = 0, inliers = 0, converged_points = 0;
+  double residual_rms = 0.0;
+  double scale = 1.0, scale_stddev = 0.0;
+  std::uint32_t lost_frames = 0;
+  bool keyframe_finished = false;  ///< finished_keyframe_points() holds a replaced keyframe.
+  bool wheel_assisted = false;     ///< The optical centre came from the wheels this frame.
+};
+
+class DirectVisualOdometry final {
+ public:
+  static constexpr int kPatternSize = 8;
+
+  /// Allocates everything a run needs for images of this size.
+  DirectVisualOdometry(const Settings& settings, int width, int height,
+                       const Intrinsics& intrinsics);
+
+  /// One camera frame (8-bit grey, row stride in bytes). `odometry` is the wheel-odometry pose
+  /// of the robot at the image's stamp (world frame), or nullptr without wheels. `origin` is the
+  /// robot's pose at the first keyframe when there is no odometry. Allocates nothing.
+  FrameResult process(const std::uint8_t* image, int stride_bytes, const GroundPose* odometry,
+                      const GroundPose& origin = {});
+
+  /// Converged points of the keyframe that the last process() replaced (eq. 4: world frame,
+  /// metres). Valid until the next process().
+  const std::vector<Eigen::Vector3f>& finished_keyframe_points() const { return finished_; }
+
+  /// Gives the current keyframe's points the depths of a depth image (metres along the optical
+  /// axis, row-major, width x height; 0 or non-finite: unknown), converged, with variance
+  /// `relative_stddev` of mu squared. For an RGB-D camera, and for tests that need exact depths.
+  void set_keyframe_depths(const float* depth_m, double relative_stddev);
+
+  const Settings& settings() const { return settings_; }
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+  /// For tests: the current keyframe's points (keyframe camera frame, internal units).
+  struct Point final {
+    float u, v;    ///< Level-0 pixel in the keyframe.
+    float xn, yn;  ///< (u - cx) / fx, (v - cy) / fy.
+    float inverse_depth, variance;
+    float gradient_x, gradient_y;
+    std::array<float, kPatternSize> reference;  ///< Level-0 pattern intensities.
+    std::uint16_t observations;
+    bool converged;
+    bool visible;  ///< In the last evaluated frame.
+  };
+  const std::vector<Point>& keyframe_points() const { return points_; }
+  /// For tests: frame_T_keyframe of the last tracked frame (internal units).
+  const SE3& frame_from_keyframe() const { return frame_from_keyframe_; }
+  int depth_updates_last_frame() const { return depth_updates_; }
+
+ private:
+  struct Evaluation final {
+    double energy = 0.0;
+    int visible = 0, inliers = 0;
+    double residual_squared_sum = 0.0;
+    int residual_count = 0;
+  };
+
+  Evaluation evaluate(int level, const SE3& frame_from_keyframe, double alpha, double beta,
+                      double outlier_threshold, Eigen::Matrix<double, 8, 8>* hessian,
+                      Eigen::Matrix<double, 8, 1>* gradient);
+  Evaluation optimize_level(int level, SE3& pose, double& alpha, double& beta,
+                            double outlier_threshold);
+  bool track(const SE3& prediction_a, const SE3& prediction_b, SE3& pose, double& alpha,
+             double& beta, Evaluation& final_evaluation);
+  void estimate_affine_only(const SE3& pose, double& alpha, double& beta);
+  void update_depths(const SE3& frame_from_keyframe, double alpha, double beta);
+  void make_keyframe(const std::optional<SE3>& new_from_old);
+  void finish_keyframe(double correction);
+  void prepare_references();
+  double mean_translational_flow(const SE3& frame_from_keyframe) const;
+  int mark_visible(const SE3& frame_from_keyframe);
+  int count_converged() const;
+  struct ScaleMeasurement final {
+    double log_scale;  ///< log(metres per map unit)
+    double variance;
+  };
+  std::optional<ScaleMeasurement> measure_floor() const;
+  /// Metres per map unit over the keyframe interval that ends now, from the wheels and the
+  /// floor, fused with the prior that the unit drifted little since the last correction.
+  double estimate_scale_correction(const GroundPose* odometry, const SE3& frame_from_keyframe);
+  SE3 odometry_motion(const GroundPose& from, const GroundPose& to) const;
+
+  Settings settings_;
+  int width_, height_;
+  Intrinsics intrinsics_;
+  std::array<Intrinsics, ImagePyramid::kMaxLevels> level_intrinsics_;
+  std::array<Eigen::Vector2f, kPatternSize> pattern_;
+  ImagePyramid frame_, keyframe_image_;
+  PixelSelector selector_;
+  std::vector<SelectedPixel> selected_;
+  std::vector<Point> points_, next_points_;
+  /// Pattern intensities of every point at every level, NaN where the pattern leaves the image.
+  std::array<std::vector<float>, ImagePyramid::kMaxLevels> references_;
+  std::vector<std::int32_t> propagation_grid_;
+  std::vector<float> propagated_inverse_depth_, propagated_variance_, scratch_;
+  std::vector<Eigen::Vector3f> finished_;
+
+  VisualOdometryState state_ = VisualOdometryState::kWaitingForImage;
+  bool have_keyframe_ = false;
+  std::uint32_t keyframe_index_ = 0;
+  SE3 world_from_keyframe_;    ///< Metric.
+  SE3 frame_from_keyframe_;    ///< Internal units: the last trusted (or predicted) frame.
+  SE3 previous_frame_motion_;  ///< frame_k_T_frame_k-1, internal units, for a constant velocity.
+  double alpha_ = 1.0, beta_ = 0.0;
+  std::optional<GroundPose> keyframe_odometry_, last_odometry_;
+  bool has_odometry_ = false;
+  int consecutive_lost_ = 0;
+  std::uint32_t lost_frames_ = 0;
+  int depth_updates_ = 0;
+  bool translation_from_all_points_ = true;
+  bool fix_translation_ = false;
+  double scale_ = 1.0, scale_stddev_ = 0.0;  ///< The last correction and its std.
+  int last_rejected_wheel_sign_ = 0;
+  double drift_per_keyframe_ = 0.0;  ///< Learnt log drift of the map's unit per keyframe.
+  bool metric_ = false;              ///< The map's unit has been tied to metres (wheels or floor).
+};
+
+}  // namespace omniflow::direct_vo
