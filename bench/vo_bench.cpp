@@ -253,7 +253,7 @@ struct Sequence {
 
 /// Runs graphs/vo_sequence.yaml as a user would, on one shared sequence. Returns false when the
 /// data is missing or the graph does not run.
-bool run_sequence(const Sequence& sequence, const fs::path& data) {
+bool run_sequence(const Sequence& sequence) {
   std::vector<std::string> overrides = sequence.overrides;
   omniflow::Diagnostics diagnostics;
   auto loaded = omniflow::load_graph(fs::path(OMNIFLOW_SOURCE_DIR) / "graphs/vo_sequence.yaml",
@@ -262,7 +262,6 @@ bool run_sequence(const Sequence& sequence, const fs::path& data) {
     diagnostics.print(std::cerr);
     return false;
   }
-  (void)data;
   SequenceObserver observer(*loaded.graph);
   omniflow::Scheduler scheduler(std::move(*loaded.graph));
   scheduler.set_observer(&observer);
@@ -364,7 +363,7 @@ int main(int argc, char** argv) {
         fmt::print("{}: {} is missing\n", sequence.name, data);
         continue;
       }
-      if (!run_sequence(sequence, data)) all_good = false;
+      if (!run_sequence(sequence)) all_good = false;
     }
     if (suite == "sequences") return all_good ? 0 : 1;
     fmt::print("\n");

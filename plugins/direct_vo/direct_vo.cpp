@@ -211,7 +211,6 @@ class DirectVoNode final : public omniflow::Node {
                                                    image.header.sequence_number, image.width_px,
                                                    image.height_px, e.what()));
       }
-      points_out_.write().points.reserve(static_cast<std::size_t>(settings_.point_count));
     } else if (static_cast<int>(image.width_px) != vo_->width() ||
                static_cast<int>(image.height_px) != vo_->height()) {
       return omniflow::Status::error(

@@ -122,8 +122,6 @@ class DirectVisualOdometry final {
     bool visible;  ///< In the last evaluated frame.
   };
   const std::vector<Point>& keyframe_points() const { return points_; }
-  /// For tests: frame_T_keyframe of the last tracked frame (internal units).
-  const SE3& frame_from_keyframe() const { return frame_from_keyframe_; }
   int depth_updates_last_frame() const { return depth_updates_; }
 
  private:
