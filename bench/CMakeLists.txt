@@ -23,3 +23,8 @@ target_link_libraries(omniflow-bench-vo PRIVATE omniflow_framework omniflow_dire
   omniflow_warehouse_renderer CLI11::CLI11 fmt::fmt omniflow_warnings)
 target_compile_definitions(omniflow-bench-vo PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 set_target_properties(omniflow-bench-vo PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+add_executable(omniflow-bench-mapper mapper_bench.cpp)
+target_link_libraries(omniflow-bench-mapper PRIVATE omniflow_framework omniflow_grid_mapper_core
+  omniflow_mission_report CLI11::CLI11 fmt::fmt omniflow_warnings)
+set_target_properties(omniflow-bench-mapper PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

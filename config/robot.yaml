@@ -10,6 +10,7 @@ wheel:
 body:
   center_to_wheel_m: 0.20  # L: distance from the robot centre to each wheel contact point
   footprint_radius_m: 0.30 # radius of the circle that contains the whole body
+  height_m: 0.50           # top of the body above the floor: anything lower is in its way
 camera:
   height_m: 0.30           # optical centre above the floor (centre of the disc, level, looking ahead)
 planning:

@@ -1,8 +1,8 @@
 # The default warehouse tour with the robot's camera and direct visual odometry watching it:
 # camera_sim renders 60 frames a second from the robot's true pose, direct_vo tracks them with
-# the encoders' wheel speeds for metric scale, on its own worker. Navigation still uses the
-# simulated pose sensor (issue 12 closes the loop on VO); this graph measures VO where it will
-# run. Record and score it:
+# the encoders' wheel speeds for metric scale, on its own worker. Navigation uses the
+# simulated pose sensor and the known map (graphs/warehouse_vision.yaml closes the loop on VO and
+# the mapper); this graph measures VO where it will run. Record and score it:
 #
 # Run:    build/bin/omniflow run graphs/vo_warehouse_sim.yaml --duration 60 --record vo.mcap
 # Export: build/bin/omniflow log export vo.mcap --channel vo.camera_pose --tum > estimate.txt

@@ -85,6 +85,13 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "false: full SE(3), as the paper and as hand-held or driving sequences need"},
     {"lost_is_failure", ParamType::kBool, "", "true", 0, 0, nullptr,
      "A frame lost makes the run fail at stop (non-zero exit), with when and how often"},
+    {"map_point_relative_stddev", ParamType::kDouble, "", "0.03", 0.001, 1, nullptr,
+     "keyframe_points carries only converged points with sigma / mu at most this (a depth "
+     "certain to 3 %: 9 cm at 3 m)"},
+    {"keyframe_points_every_frames", ParamType::kInt, "", "6", 0, 100000, nullptr,
+     "Also publish the current keyframe's converged points every this many tracked frames "
+     "(same sequence number: a mapper replaces them), so that obstacles ahead are mapped before "
+     "the keyframe is replaced; 0: finished keyframes only"},
     {"origin_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
      "Robot x at the first frame, world (the start of the wheel odometry too)"},
     {"origin_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Robot z at the first frame"},
@@ -104,7 +111,9 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"robot_pose", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
      "Eq. 7: the robot's planar pose, world frame, trusted frames only"},
     {"keyframe_points", PortDirection::kOutput, omniflow::PointSet::kTypeName, false,
-     "Eq. 4: converged points of each finished keyframe, world frame, metres"},
+     "Eq. 4: converged points of each finished keyframe (and, every keyframe_points_every_frames, "
+     "of the current one so far), world frame, metres; viewpoint: its optical centre; sequence "
+     "number: its index"},
     {"status", PortDirection::kOutput, omniflow::VisualOdometryStatus::kTypeName, false,
      "State, residual, points, inliers, scale: every frame"},
 };
@@ -144,12 +153,14 @@ class DirectVoNode final : public omniflow::Node {
     settings_.min_scale_baseline_m = p.get_double("min_scale_baseline_m");
     settings_.camera_height_m = p.get_double("camera_height_m");
     settings_.planar_motion = p.get_bool("planar_motion");
+    settings_.map_point_relative_stddev = p.get_double("map_point_relative_stddev");
     if (settings_.min_inverse_depth >= settings_.max_inverse_depth) {
       return omniflow::Status::error(
           fmt::format("min_inverse_depth ({}) must be below max_inverse_depth ({})",
                       settings_.min_inverse_depth, settings_.max_inverse_depth));
     }
     lost_is_failure_ = p.get_bool("lost_is_failure");
+    points_every_frames_ = static_cast<std::uint64_t>(p.get_int("keyframe_points_every_frames"));
     origin_ = {p.get_double("origin_x_m"), p.get_double("origin_z_m"),
                p.get_double("origin_theta_rad")};
     odometry_ = origin_;
@@ -233,6 +244,13 @@ class DirectVoNode final : public omniflow::Node {
     keyframes_ = result.keyframe_index + 1;
     const omniflow::Header world_header{image.header.stamp_ns, image.header.sequence_number,
                                         omniflow::Frame::kWorld};
+    // A keyframe's points are stamped with its own image's time: that is when they were seen
+    // from its viewpoint.
+    if (result.keyframe_index != keyframe_of_stamp_) {
+      finished_keyframe_stamp_ns_ = keyframe_stamp_ns_;
+      keyframe_stamp_ns_ = image.header.stamp_ns;
+      keyframe_of_stamp_ = result.keyframe_index;
+    }
     if (result.pose_valid) {
       omniflow::Pose3& pose = camera_pose_out_.write();
       pose.header = world_header;
@@ -247,10 +265,35 @@ class DirectVoNode final : public omniflow::Node {
       robot.z_m = result.robot.z_m;
       robot.theta_rad = result.robot.theta_rad;
     }
+    // Sets at least keyframe_points_every_frames apart, a finished keyframe's included, so that
+    // a mapper polling at a lower rate than the camera's misses none.
+    ++frames_since_points_;
+    if (!result.keyframe_finished && result.pose_valid && points_every_frames_ > 0 &&
+        frames_since_points_ >= points_every_frames_) {
+      frames_since_points_ = 0;
+      const auto& points = vo_->current_keyframe_points();
+      if (!points.empty()) {
+        omniflow::PointSet& set = points_out_.write();
+        set.header = world_header;
+        set.header.stamp_ns = keyframe_stamp_ns_;
+        set.header.sequence_number = vo_->current_keyframe_index();
+        const Eigen::Vector3d& centre = vo_->current_keyframe_centre();
+        set.viewpoint = {static_cast<float>(centre.x()), static_cast<float>(centre.y()),
+                         static_cast<float>(centre.z())};
+        set.points.clear();
+        for (const Eigen::Vector3f& p : points)
+          set.points.push_back({p.x(), p.y(), p.z()});
+      }
+    }
     if (result.keyframe_finished) {
+      frames_since_points_ = 0;
       omniflow::PointSet& set = points_out_.write();
       set.header = world_header;
+      set.header.stamp_ns = finished_keyframe_stamp_ns_;
       set.header.sequence_number = result.keyframe_index - 1;
+      const Eigen::Vector3d& centre = vo_->finished_keyframe_centre();
+      set.viewpoint = {static_cast<float>(centre.x()), static_cast<float>(centre.y()),
+                       static_cast<float>(centre.z())};
       set.points.clear();
       for (const Eigen::Vector3f& p : vo_->finished_keyframe_points())
         set.points.push_back({p.x(), p.y(), p.z()});
@@ -297,6 +340,9 @@ class DirectVoNode final : public omniflow::Node {
 
   vo::Settings settings_;
   bool lost_is_failure_ = true;
+  std::uint64_t points_every_frames_ = 6, frames_since_points_ = 0;
+  std::uint32_t keyframe_of_stamp_ = 0;
+  std::int64_t keyframe_stamp_ns_ = 0, finished_keyframe_stamp_ns_ = 0;
   std::uint64_t frames_ = 0, tracked_ = 0, lost_ = 0, wheel_assisted_ = 0;
   std::uint32_t first_lost_frame_ = 0, keyframes_ = 0;
   double last_scale_ = 1.0, last_scale_stddev_ = 0.0;

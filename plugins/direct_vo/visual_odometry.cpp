@@ -49,6 +49,7 @@ DirectVisualOdometry::DirectVisualOdometry(const Settings& settings, int width, 
   propagated_variance_.reserve(static_cast<std::size_t>(settings.point_count));
   scratch_.reserve(static_cast<std::size_t>(settings.point_count));
   finished_.reserve(static_cast<std::size_t>(settings.point_count));
+  current_.reserve(static_cast<std::size_t>(settings.point_count));
 }
 
 SE3 DirectVisualOdometry::odometry_motion(const GroundPose& from, const GroundPose& to) const {
@@ -637,10 +638,22 @@ void DirectVisualOdometry::set_keyframe_depths(const float* depth_m, double rela
   if (state_ == VisualOdometryState::kInitializing) state_ = VisualOdometryState::kTracking;
 }
 
+const std::vector<Eigen::Vector3f>& DirectVisualOdometry::current_keyframe_points() {
+  current_.clear();
+  for (const Point& point : points_) {
+    if (!mappable(point)) continue;
+    const Eigen::Vector3d in_keyframe =
+        Eigen::Vector3d(point.xn, point.yn, 1.0) * (1.0 / point.inverse_depth);
+    current_.push_back((world_from_keyframe_ * in_keyframe).cast<float>());  // eq. 4
+  }
+  return current_;
+}
+
 void DirectVisualOdometry::finish_keyframe(double correction) {
   finished_.clear();
+  finished_centre_ = world_from_keyframe_.translation;
   for (const Point& point : points_) {
-    if (!point.converged) continue;
+    if (!mappable(point)) continue;
     const Eigen::Vector3d in_keyframe =
         Eigen::Vector3d(point.xn, point.yn, 1.0) * (correction / point.inverse_depth);
     finished_.push_back((world_from_keyframe_ * in_keyframe).cast<float>());  // eq. 4
@@ -809,8 +822,10 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
         converged >= settings_.min_inliers) {
       state_ = VisualOdometryState::kTracking;
       metric_ = true;  // triangulated on the wheels' baseline: the map is in metres
-    } else if (visible < settings_.keyframe_min_visible_share * points_.size()) {
-      // Turned away before the depths converged: start again from this frame.
+    } else if (visible < settings_.keyframe_min_visible_share * points_.size() ||
+               static_cast<int>(points_.size()) < settings_.min_inliers) {
+      // Turned away before the depths converged, or the keyframe had too little texture to
+      // converge at all (the camera against a wall): start again from this frame.
       world_from_keyframe_ = world_from_keyframe_ * pose.inverse();
       make_keyframe(std::nullopt);
       keyframe_odometry_ = *odometry;

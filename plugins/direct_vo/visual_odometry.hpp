@@ -67,6 +67,7 @@ struct Settings final {
   int min_floor_points = 30;                ///< Floor inliers a floor measurement needs.
   double camera_height_m = 0.3;             ///< Optical centre above the floor.
   bool planar_motion = false;               ///< Track x, z, yaw only (a robot on a floor).
+  double map_point_relative_stddev = 0.03;  ///< Published points: sigma / mu at most this.
 };
 
 struct FrameResult final {
@@ -100,6 +101,19 @@ class DirectVisualOdometry final {
   /// Converged points of the keyframe that the last process() replaced (eq. 4: world frame,
   /// metres). Valid until the next process().
   const std::vector<Eigen::Vector3f>& finished_keyframe_points() const { return finished_; }
+  /// The optical centre of that keyframe, world frame, metres.
+  const Eigen::Vector3d& finished_keyframe_centre() const { return finished_centre_; }
+
+  /// The current keyframe's converged points so far (eq. 4: world frame, metres, at the scale
+  /// of the last correction), so that a mapper sees what is ahead before the keyframe is
+  /// replaced; finished_keyframe_points() later gives the same keyframe's final version.
+  /// Valid until the next call. Allocates nothing.
+  const std::vector<Eigen::Vector3f>& current_keyframe_points();
+  /// The current keyframe's optical centre, world frame, metres.
+  const Eigen::Vector3d& current_keyframe_centre() const {
+    return world_from_keyframe_.translation;
+  }
+  std::uint32_t current_keyframe_index() const { return keyframe_index_; }
 
   /// Gives the current keyframe's points the depths of a depth image (metres along the optical
   /// axis, row-major, width x height; 0 or non-finite: unknown), converged, with variance
@@ -147,6 +161,11 @@ class DirectVisualOdometry final {
   double mean_translational_flow(const SE3& frame_from_keyframe) const;
   int mark_visible(const SE3& frame_from_keyframe);
   int count_converged() const;
+  /// Certain enough for the map (map_point_relative_stddev), beyond converged for tracking.
+  bool mappable(const Point& point) const {
+    const double limit = settings_.map_point_relative_stddev * point.inverse_depth;
+    return point.converged && point.variance <= limit * limit;
+  }
   struct ScaleMeasurement final {
     double log_scale;  ///< log(metres per map unit)
     double variance;
@@ -171,6 +190,8 @@ class DirectVisualOdometry final {
   std::vector<std::int32_t> propagation_grid_;
   std::vector<float> propagated_inverse_depth_, propagated_variance_, scratch_;
   std::vector<Eigen::Vector3f> finished_;
+  Eigen::Vector3d finished_centre_ = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3f> current_;
 
   VisualOdometryState state_ = VisualOdometryState::kWaitingForImage;
   bool have_keyframe_ = false;

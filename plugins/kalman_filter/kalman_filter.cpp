@@ -1,6 +1,9 @@
 // The kalman_filter node: visual pose and wheel encoders in, fused planar state out (README.md).
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <optional>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -36,6 +39,18 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "Prior on x' and z' when the first pose initialises the filter"},
     {"initial_rate_stddev_rad_per_s", ParamType::kDouble, "rad/s", "0.1", 1e-9, 100.0, nullptr,
      "Prior on theta' when the first pose initialises the filter"},
+    {"start_at_initial_pose", ParamType::kBool, "", "false", 0, 0, nullptr,
+     "Start at initial_x_m, initial_z_m, initial_theta_rad (a known dock) at the first tick, "
+     "instead of waiting for the first visual pose"},
+    {"initial_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
+     "The known start, world frame (start_at_initial_pose)"},
+    {"initial_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "The known start"},
+    {"initial_theta_rad", ParamType::kDouble, "rad", "0", -10, 10, nullptr, "The known start"},
+    {"initial_pose_stddev_m", ParamType::kDouble, "m", "0.01", 1e-9, 100.0, nullptr,
+     "Standard deviation of the known start's x and z (its theta: pose_stddev_rad)"},
+    {"max_pose_delay_s", ParamType::kDouble, "s", "0.1", 0.0, 10.0, nullptr,
+     "Visual poses stamped up to this long ago are fused at their stamp (the state is rolled "
+     "back and the encoders replayed); older ones are dropped and counted"},
 };
 constexpr auto kParams = omniflow::join_params(kOwnParams, omniflow::kOmniGeometryParams);
 
@@ -81,6 +96,14 @@ class KalmanFilterNode final : public omniflow::Node {
         body_velocity_covariance_(i, j) = wheel_variance * sum;
       }
     }
+    start_at_initial_pose_ = p.get_bool("start_at_initial_pose");
+    initial_pose_ = {p.get_double("initial_x_m"), p.get_double("initial_z_m"),
+                     p.get_double("initial_theta_rad")};
+    initial_pose_variance_ = std::pow(p.get_double("initial_pose_stddev_m"), 2);
+    // One entry per tick over the longest delay, plus the current one. Reserved here: the tick
+    // allocates nothing.
+    history_.resize(
+        static_cast<std::size_t>(std::ceil(p.get_double("max_pose_delay_s") / dt_s_ - 1e-9)) + 1);
     reinitialise_after_ = p.get_int("reinitialise_after_rejections");
     initial_speed_variance_ = std::pow(p.get_double("initial_speed_stddev_m_per_s"), 2);
     initial_rate_variance_ = std::pow(p.get_double("initial_rate_stddev_rad_per_s"), 2);
@@ -94,54 +117,54 @@ class KalmanFilterNode final : public omniflow::Node {
   omniflow::Status tick(const omniflow::TickContext& context) override {
     PlanarKalmanFilter& filter = *filter_;
     const omniflow::PlanarPose* pose = pose_in_.fresh() ? pose_in_.get() : nullptr;
+    const omniflow::WheelSpeeds* wheels = wheels_in_.fresh() ? wheels_in_.get() : nullptr;
     if (!initialised_) {
-      // Until the first visual pose there is nothing to anchor the position to. A filter whose
-      // poses keep failing the gate has lost track (a kidnapped robot, a wrong prior) and
-      // starts again the same way, rather than ignoring the camera for ever.
-      if (pose == nullptr) return omniflow::Status::ok();
+      // Until the first visual pose (or the known start) there is nothing to anchor the
+      // position to. A filter whose poses keep failing the gate has lost track (a kidnapped
+      // robot, a wrong prior) and starts again the same way, rather than ignoring the camera for
+      // ever.
       PlanarKalmanFilter::State s;
-      s << pose->x_m, 0.0, pose->z_m, 0.0, pose->theta_rad, 0.0;
       PlanarKalmanFilter::Covariance p = PlanarKalmanFilter::Covariance::Zero();
-      p(PlanarKalmanFilter::kX, PlanarKalmanFilter::kX) = pose_covariance_(0, 0);
-      p(PlanarKalmanFilter::kZ, PlanarKalmanFilter::kZ) = pose_covariance_(1, 1);
+      if (start_at_initial_pose_ && !started_) {
+        s << initial_pose_[0], 0.0, initial_pose_[1], 0.0, initial_pose_[2], 0.0;
+        p(PlanarKalmanFilter::kX, PlanarKalmanFilter::kX) = initial_pose_variance_;
+        p(PlanarKalmanFilter::kZ, PlanarKalmanFilter::kZ) = initial_pose_variance_;
+      } else {
+        if (pose == nullptr) return omniflow::Status::ok();
+        s << pose->x_m, 0.0, pose->z_m, 0.0, pose->theta_rad, 0.0;
+        p(PlanarKalmanFilter::kX, PlanarKalmanFilter::kX) = pose_covariance_(0, 0);
+        p(PlanarKalmanFilter::kZ, PlanarKalmanFilter::kZ) = pose_covariance_(1, 1);
+        pose = nullptr;  // used up by the initialisation
+      }
       p(PlanarKalmanFilter::kTheta, PlanarKalmanFilter::kTheta) = pose_covariance_(2, 2);
       p(PlanarKalmanFilter::kVx, PlanarKalmanFilter::kVx) = initial_speed_variance_;
       p(PlanarKalmanFilter::kVz, PlanarKalmanFilter::kVz) = initial_speed_variance_;
       p(PlanarKalmanFilter::kOmega, PlanarKalmanFilter::kOmega) = initial_rate_variance_;
       filter.reset(s, p);
       initialised_ = true;
-      pose = nullptr;  // used up by the initialisation
+      started_ = true;
+      history_count_ = 0;
     } else {
       filter.predict(dt_s_);
     }
-    if (wheels_in_.fresh()) {
-      update_from_wheels(*wheels_in_.get());
-    }
-    if (pose != nullptr) {
-      ++pose_updates_;
-      const auto result =
-          filter.update_pose({pose->x_m, pose->z_m, pose->theta_rad}, pose_covariance_);
-      consecutive_rejections_ =
-          result == PlanarKalmanFilter::Update::kRejected ? consecutive_rejections_ + 1 : 0;
-      if (consecutive_rejections_ >= reinitialise_after_) {
-        initialised_ = false;
-        consecutive_rejections_ = 0;
-        ++reinitialisations_;
-      }
-    }
+    if (wheels != nullptr) update_from_wheels(*wheels);
+    remember(context.time_ns, wheels);
+    if (pose != nullptr) fuse_pose(*pose, context.time_ns);
     publish(context);
     return omniflow::Status::ok();
   }
 
   omniflow::Status stop() override {
     fmt::print(
-        "kalman_filter: {} pose and {} wheel updates, {} rejected by the NIS gate, {} restarts\n",
-        pose_updates_, wheel_updates_, filter_ ? filter_->rejected() : 0, reinitialisations_);
+        "kalman_filter: {} pose and {} wheel updates, {} rejected by the NIS gate, {} restarts; "
+        "{} poses fused at their stamp in the past, {} too late to fuse\n",
+        pose_updates_, wheel_updates_, filter_ ? filter_->rejected() : 0, reinitialisations_,
+        delayed_poses_, late_poses_);
     return omniflow::Status::ok();
   }
 
  private:
-  void update_from_wheels(const omniflow::WheelSpeeds& wheels) {
+  void update_from_wheels(const omniflow::WheelSpeeds& wheels, bool count = true) {
     // Eq. 6 inverted gives the body twist in the robot frame; the filter's velocities are in
     // the world frame, so the twist is turned by the current heading estimate.
     const omniflow::BodyTwist body = kinematics_->twist(wheels.wheel_rad_per_s);
@@ -153,11 +176,83 @@ class KalmanFilterNode final : public omniflow::Node {
         std::cos(theta);
     const PlanarKalmanFilter::Matrix3 covariance =
         rotation * body_velocity_covariance_ * rotation.transpose();
-    ++wheel_updates_;
+    wheel_updates_ += count ? 1 : 0;
     // Not gated: the encoders are the sensor that sees a real change of speed first, so a
     // gate would reject exactly the accelerations the constant-velocity model did not expect.
     filter_->update_velocity({world.x, world.z, body.omega_rad_per_s}, covariance,
                              /*gated=*/false);
+  }
+
+  /// The posterior of this tick and the encoder reading it used, for fusing late poses.
+  struct HistoryEntry final {
+    std::int64_t time_ns = 0;
+    PlanarKalmanFilter::State state;
+    PlanarKalmanFilter::Covariance covariance;
+    bool has_wheels = false;
+    std::array<double, 3> wheel_rad_per_s{};
+  };
+
+  void remember(std::int64_t time_ns, const omniflow::WheelSpeeds* wheels) {
+    HistoryEntry& entry = history_[history_next_];
+    entry.time_ns = time_ns;
+    entry.state = filter_->state();
+    entry.covariance = filter_->covariance();
+    entry.has_wheels = wheels != nullptr;
+    if (wheels) {
+      for (std::size_t w = 0; w < 3; ++w)
+        entry.wheel_rad_per_s[w] = wheels->wheel_rad_per_s[w];
+    }
+    history_next_ = (history_next_ + 1) % history_.size();
+    history_count_ = std::min(history_count_ + 1, history_.size());
+  }
+
+  HistoryEntry& history_back(std::size_t age) {  // 0: this tick
+    return history_[(history_next_ + history_.size() - 1 - age) % history_.size()];
+  }
+
+  // A visual pose describes the instant its image was taken, a camera frame and VO's deadline
+  // before it arrives: fusing it as if it were current would pull the estimate back along the
+  // path by the distance driven meanwhile. It is fused at the tick of its stamp, and the
+  // encoder updates since are replayed on top.
+  void fuse_pose(const omniflow::PlanarPose& pose, std::int64_t now_ns) {
+    std::size_t age = 0;
+    while (age < history_count_ && history_back(age).time_ns > pose.header.stamp_ns)
+      ++age;
+    if (age == history_count_) {
+      ++late_poses_;  // older than the history (or than the filter's start)
+      return;
+    }
+    if (age > 0) {
+      ++delayed_poses_;
+      const HistoryEntry& then = history_back(age);
+      filter_->reset(then.state, then.covariance);
+    }
+    ++pose_updates_;
+    const auto result =
+        filter_->update_pose({pose.x_m, pose.z_m, pose.theta_rad}, pose_covariance_);
+    consecutive_rejections_ =
+        result == PlanarKalmanFilter::Update::kRejected ? consecutive_rejections_ + 1 : 0;
+    HistoryEntry& fused = history_back(age);
+    fused.state = filter_->state();
+    fused.covariance = filter_->covariance();
+    for (std::size_t later = age; later-- > 0;) {
+      HistoryEntry& entry = history_back(later);
+      filter_->predict(dt_s_);
+      if (entry.has_wheels) {
+        omniflow::WheelSpeeds wheels;
+        for (std::size_t w = 0; w < 3; ++w)
+          wheels.wheel_rad_per_s[w] = entry.wheel_rad_per_s[w];
+        update_from_wheels(wheels, /*count=*/false);
+      }
+      entry.state = filter_->state();
+      entry.covariance = filter_->covariance();
+    }
+    (void)now_ns;
+    if (consecutive_rejections_ >= reinitialise_after_) {
+      initialised_ = false;
+      consecutive_rejections_ = 0;
+      ++reinitialisations_;
+    }
   }
 
   void publish(const omniflow::TickContext& context) {
@@ -186,6 +281,13 @@ class KalmanFilterNode final : public omniflow::Node {
   double initial_speed_variance_ = 0.0;
   double initial_rate_variance_ = 0.0;
   bool initialised_ = false;
+  bool started_ = false;
+  bool start_at_initial_pose_ = false;
+  std::array<double, 3> initial_pose_{};
+  double initial_pose_variance_ = 0.0;
+  std::vector<HistoryEntry> history_;
+  std::size_t history_next_ = 0, history_count_ = 0;
+  std::uint64_t delayed_poses_ = 0, late_poses_ = 0;
   std::int64_t reinitialise_after_ = 30;
   std::int64_t consecutive_rejections_ = 0;
   std::uint64_t reinitialisations_ = 0;

@@ -28,6 +28,12 @@ constexpr omniflow::ParamDecl kParams[] = {
      "Picture of the run written at the end ('' for none); relative to the working directory"},
     {"max_trace_points", ParamType::kInt, "", "200000", 1, 1e8, nullptr,
      "Trajectory samples kept for the picture (reserved up front; the report says if cut)"},
+    {"map_sight_range_m", ParamType::kDouble, "m", "3.0", 0.1, 1000, nullptr,
+     "Map recall counts the true obstacle surfaces within this range of the true path, in line "
+     "of sight (reference_grid connected)"},
+    {"failure_exit", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "A goal given up (no path, timed out, too many re-plans) or a collision fails the run "
+     "(non-zero exit); a run stopped early (a duration, Ctrl-C) does not"},
 };
 
 constexpr omniflow::PortDecl kPorts[] = {
@@ -42,6 +48,9 @@ constexpr omniflow::PortDecl kPorts[] = {
      "Map, for the picture"},
     {"collisions", PortDirection::kInput, omniflow::Scalar::kTypeName, false,
      "Collision count from the simulator"},
+    {"reference_grid", PortDirection::kInput, omniflow::OccupancyGrid::kTypeName, false,
+     "The true map (simulation): `grid`, the map navigation used, is scored against it "
+     "(Table I, blocked-cell precision and recall) and drawn over it"},
     {"goal", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
      "Current goal, world frame; header.sequence_number numbers each request"},
 };
@@ -63,6 +72,29 @@ std::string_view to_string(Outcome outcome) {
   }
   return "?";
 }
+
+std::string_view path_status_name(omniflow::PathStatus status) {
+  switch (status) {
+    case omniflow::PathStatus::kValid:
+      return "the tracker gave up";
+    case omniflow::PathStatus::kNoPath:
+      return "the goal is not reachable on the map";
+    case omniflow::PathStatus::kStartBlocked:
+      return "the robot is in an obstacle on the map";
+    case omniflow::PathStatus::kGoalBlocked:
+      return "the goal is in an obstacle";
+    case omniflow::PathStatus::kOutOfMap:
+      return "outside the map";
+    case omniflow::PathStatus::kNoMap:
+      return "no map";
+    case omniflow::PathStatus::kNoPose:
+      return "no pose";
+  }
+  return "?";
+}
+
+/// How soon a goal is asked for again while the planner has no map or no pose yet.
+constexpr std::int64_t kRetryNs = 100'000'000;
 
 class Mission final : public omniflow::Node {
  public:
@@ -89,6 +121,9 @@ class Mission final : public omniflow::Node {
     path_in_ = context.input<omniflow::Path>("path");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
     collisions_in_ = context.input<omniflow::Scalar>("collisions");
+    reference_in_ = context.input<omniflow::OccupancyGrid>("reference_grid");
+    sight_range_m_ = p.get_double("map_sight_range_m");
+    failure_exit_ = p.get_bool("failure_exit");
     goal_out_ = context.output<omniflow::PlanarPose>("goal");
     return omniflow::Status::ok();
   }
@@ -96,6 +131,7 @@ class Mission final : public omniflow::Node {
   omniflow::Status tick(const omniflow::TickContext& context) override {
     now_ns_ = context.time_ns;
     if (grid_in_.fresh()) grid_ = *grid_in_.get();  // a new map: the one copy, for the picture
+    if (reference_in_.fresh()) reference_ = *reference_in_.get();
     const omniflow::PlanarPose* estimate = estimate_in_.get();
     if (estimate == nullptr) return omniflow::Status::ok();  // wait for localisation
     if (path_in_.fresh()) take_path(*path_in_.get());
@@ -106,10 +142,22 @@ class Mission final : public omniflow::Node {
       return omniflow::Status::ok();
     }
     Result& result = results_[current_];
+    // No map or no pose yet (a map that is built as the robot goes, a filter still starting):
+    // not an answer about the goal. Ask again shortly, without counting a re-plan.
+    const bool not_ready = path_answered_ && (answer_status_ == omniflow::PathStatus::kNoMap ||
+                                              answer_status_ == omniflow::PathStatus::kNoPose);
+    if (not_ready) {
+      if (now_ns_ - answered_ns_ >= kRetryNs) request(context, /*replan=*/true);
+      if (now_ns_ - result.started_ns > timeout_ns_) return finish_goal(Outcome::kTimedOut);
+      return omniflow::Status::ok();
+    }
     const omniflow::TrackingStatus* status = status_in_.get();
     if (status != nullptr && status->path_sequence == request_sequence_ && path_answered_) {
       if (status->state == TrackingState::kGoalReached) return finish_goal(Outcome::kReached);
-      if (status->state == TrackingState::kNoPath) return finish_goal(Outcome::kUnreachable);
+      if (status->state == TrackingState::kNoPath) {
+        result.answer = answer_status_;
+        return finish_goal(Outcome::kUnreachable);
+      }
       if (status->replan_requests > replans_seen_) {
         replans_seen_ = status->replan_requests;
         if (++result.replans > max_replans_) return finish_goal(Outcome::kTooManyReplans);
@@ -125,12 +173,28 @@ class Mission final : public omniflow::Node {
     print_report();
     if (!report_png_.empty()) {
       try {
-        mission::write_picture(report_png_,
-                               {&grid_, planned_, truth_, estimate_, goals_, collision_points_});
+        mission::Picture picture{&grid_,    nullptr, planned_,         truth_,
+                                 estimate_, goals_,  collision_points_};
+        if (reference_.width_cells > 0) picture.reference = &reference_;
+        mission::write_picture(report_png_, picture);
         fmt::print("  picture: {}\n", report_png_);
       } catch (const std::runtime_error& e) {
         return omniflow::Status::error(fmt::format("report picture: {}", e.what()));
       }
+    }
+    if (!failure_exit_) return omniflow::Status::ok();
+    std::size_t given_up = 0;
+    for (const Result& r : results_) {
+      given_up += r.outcome == Outcome::kUnreachable || r.outcome == Outcome::kTimedOut ||
+                          r.outcome == Outcome::kTooManyReplans
+                      ? 1
+                      : 0;
+    }
+    if (given_up > 0 || collisions_ > 0) {
+      return omniflow::Status::error(fmt::format(
+          "the mission failed: {} goal(s) given up, {} collision(s) (failure_exit: false accepts "
+          "it)",
+          given_up, collisions_));
     }
     return omniflow::Status::ok();
   }
@@ -141,6 +205,7 @@ class Mission final : public omniflow::Node {
     std::int64_t started_ns = 0;
     std::int64_t ended_ns = 0;
     std::uint32_t replans = 0;
+    omniflow::PathStatus answer = omniflow::PathStatus::kValid;  ///< Why there was no path.
   };
 
   void request(const omniflow::TickContext& context, bool replan) {
@@ -173,6 +238,8 @@ class Mission final : public omniflow::Node {
   void take_path(const omniflow::Path& path) {
     if (path.header.sequence_number != request_sequence_) return;  // an answer to an older request
     path_answered_ = true;
+    answer_status_ = path.status;
+    answered_ns_ = now_ns_;
     path_.clear();
     if (path.status != omniflow::PathStatus::kValid) return;
     path_.assign(path.waypoints.begin(), path.waypoints.end());
@@ -208,6 +275,28 @@ class Mission final : public omniflow::Node {
     estimation_sum_ += dx * dx + dz * dz;
   }
 
+  void print_map_score() const {
+    const mission::MapScore score = mission::score_map(grid_, reference_, truth_, sight_range_m_);
+    fmt::print("  map (the paper's Table I: the built map against the true one, {} m cells):\n",
+               grid_.resolution_m);
+    auto extents = [](const mission::MapScore::Extents& e) {
+      return e.any ? fmt::format("X ({}, {}) Z ({}, {}): {:.3f} x {:.3f} m, ratio {:.4f}", e.x_max,
+                                 e.x_min, e.z_max, e.z_min, e.length_m, e.width_m,
+                                 e.length_m / e.width_m)
+                   : std::string("no blocked cell");
+    };
+    fmt::print("    built: {}\n    true:  {}\n", extents(score.built), extents(score.truth));
+    if (score.built.any && score.truth.any) {
+      fmt::print("    length error {:.2f} %, width error {:.2f} %, ratio error {:.2f} %\n",
+                 100 * score.length_error, 100 * score.width_error, 100 * score.ratio_error);
+    }
+    fmt::print(
+        "    blocked cells: {} built, precision {:.3f} (a true obstacle within one cell); recall "
+        "{:.3f} of the {} true obstacle-surface cells in sight within {} m of the path\n",
+        score.built_blocked, score.precision(), score.recall(), score.visible_surface,
+        sight_range_m_);
+  }
+
   void keep(std::vector<mission::Point>& trace, mission::Point p) {
     if (trace.size() < trace.capacity()) {
       trace.push_back(p);
@@ -238,8 +327,12 @@ class Mission final : public omniflow::Node {
         fmt::print("  {}. {} ({:.2f}, {:.2f}): not attempted\n", k + 1, g.name, g.x_m, g.z_m);
         continue;
       }
+      const std::string outcome =
+          r.outcome == Outcome::kUnreachable
+              ? fmt::format("{} ({})", to_string(r.outcome), path_status_name(r.answer))
+              : std::string(to_string(r.outcome));
       fmt::print("  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s)\n",
-                 k + 1, g.name, g.x_m, g.z_m, to_string(r.outcome),
+                 k + 1, g.name, g.x_m, g.z_m, outcome,
                  static_cast<double>(r.ended_ns - r.started_ns) * 1e-9,
                  static_cast<double>(r.ended_ns) * 1e-9, r.replans);
     }
@@ -254,6 +347,7 @@ class Mission final : public omniflow::Node {
       fmt::print("  tracking: no samples (no true_pose connected, or no plan was followed)\n");
     }
     fmt::print("  collisions: {}\n", collisions_);
+    if (reference_.width_cells > 0 && grid_.width_cells > 0) print_map_score();
     if (trace_cut_) {
       fmt::print("  note: the picture's traces were cut at max_trace_points = {}\n",
                  truth_.capacity());
@@ -265,6 +359,8 @@ class Mission final : public omniflow::Node {
   std::size_t current_ = 0;
   bool requested_ = false;
   bool path_answered_ = false;
+  omniflow::PathStatus answer_status_ = omniflow::PathStatus::kValid;
+  std::int64_t answered_ns_ = 0;
   std::uint32_t request_sequence_ = 0;
   std::uint32_t replans_seen_ = 0;
   std::uint32_t max_replans_ = 10;
@@ -280,12 +376,14 @@ class Mission final : public omniflow::Node {
   std::uint64_t collisions_ = 0;
   mission::TrackingError tracking_error_;
   double estimation_sum_ = 0.0;
-  omniflow::OccupancyGrid grid_;
+  omniflow::OccupancyGrid grid_, reference_;
+  double sight_range_m_ = 3.0;
+  bool failure_exit_ = true;
   omniflow::Input<omniflow::TrackingStatus> status_in_;
   omniflow::Input<omniflow::PlanarPose> estimate_in_;
   omniflow::Input<omniflow::PlanarPose> truth_in_;
   omniflow::Input<omniflow::Path> path_in_;
-  omniflow::Input<omniflow::OccupancyGrid> grid_in_;
+  omniflow::Input<omniflow::OccupancyGrid> grid_in_, reference_in_;
   omniflow::Input<omniflow::Scalar> collisions_in_;
   omniflow::Output<omniflow::PlanarPose> goal_out_;
 };

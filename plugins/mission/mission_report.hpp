@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <span>
 #include <string>
@@ -57,8 +58,41 @@ struct Goal {
 /// naming the file, line and cause.
 std::vector<Goal> load_goals(const std::filesystem::path& file);
 
+/// A built map against the true one: the paper's Table I (the extents of eq. 5 over the blocked
+/// cells, length along x, width along z, their errors and the error of their ratio) and the
+/// blocked cells' precision and recall.
+struct MapScore {
+  struct Extents {
+    bool any = false;                      ///< Any blocked cell at all.
+    std::int64_t x_min = 0, x_max = 0;     ///< Eq. 5's h of the blocked cells, min and max.
+    std::int64_t z_min = 0, z_max = 0;     ///< Eq. 5's v.
+    double length_m = 0.0, width_m = 0.0;  ///< (max - min + 1) cells, along x and z.
+  };
+  Extents built, truth;
+  double length_error = 0.0, width_error = 0.0, ratio_error = 0.0;  ///< Relative, |.|.
+  std::size_t built_blocked = 0;    ///< Blocked cells of the built map.
+  std::size_t true_positives = 0;   ///< ...with a true blocked cell within the tolerance.
+  std::size_t visible_surface = 0;  ///< True obstacle-surface cells in sight of the path.
+  std::size_t surface_found = 0;    ///< ...with a built blocked cell within the tolerance.
+  double precision() const { return built_blocked ? double(true_positives) / built_blocked : 0.0; }
+  double recall() const { return visible_surface ? double(surface_found) / visible_surface : 0.0; }
+};
+
+/// Scores `built` against `truth` (both world frame; resolutions may differ).
+/// - Precision: the share of built blocked cells with a true blocked cell whose centre is within
+///   `tolerance_cells` built cells (Chebyshev) of theirs.
+/// - Recall: of the true obstacle-surface cells (blocked, with a free 4-neighbour) that a
+///   camera on the true path could have seen (within `sight_range_m` of a path sample, with no
+///   true blocked cell on the straight line between), the share with a built blocked cell within
+///   the tolerance. Field of view is not modelled: the robot turns in place at every cell.
+MapScore score_map(const OccupancyGrid& built, const OccupancyGrid& truth,
+                   std::span<const Point> true_path, double sight_range_m, int tolerance_cells = 1);
+
 struct Picture {
   const OccupancyGrid* grid = nullptr;
+  /// The true map, when known: its obstacles are drawn under the built map's (true and found:
+  /// dark; true, not found: pink; found, not true: orange).
+  const OccupancyGrid* reference = nullptr;
   std::span<const Point> planned;  ///< Waypoints of every plan, plans separated by NaN points.
   std::span<const Point> truth;
   std::span<const Point> estimate;

@@ -81,7 +81,7 @@ TEST_CASE("the picture shows the map with +z up, and the trajectories in their c
   const std::vector<mission::Point> truth{{2.0, 5.0}, {18.0, 5.0}};
   const std::vector<mission::Goal> goals{{"g", 18.0, 5.0, 0.0}};
   const auto file = omniflow::testing::make_temp_dir("picture") / "run.png";
-  mission::write_picture(file, {&grid, {}, truth, {}, goals, {}});
+  mission::write_picture(file, {&grid, nullptr, {}, truth, {}, goals, {}});
   const cv::Mat image = cv::imread(file.string());
   REQUIRE(!image.empty());
   const int scale = 8;  // 1600 / 200
@@ -94,6 +94,80 @@ TEST_CASE("the picture shows the map with +z up, and the trajectories in their c
   const cv::Vec3b on_truth = image.at<cv::Vec3b>(image.rows - 50 * scale, 100 * scale);
   CHECK(on_truth[1] > on_truth[0]);  // green
   CHECK(on_truth[1] > on_truth[2]);
-  CHECK_THROWS_WITH(mission::write_picture("/no/such/dir/x.png", {&grid, {}, truth, {}, goals, {}}),
-                    Catch::Contains("cannot write"));
+  CHECK_THROWS_WITH(
+      mission::write_picture("/no/such/dir/x.png", {&grid, nullptr, {}, truth, {}, goals, {}}),
+      Catch::Contains("cannot write"));
+}
+
+namespace {
+/// A grid from rows of '.' (free), '#' (blocked) and '?' (unknown); the first row is z = 0.
+omniflow::OccupancyGrid grid_of(const std::vector<std::string>& rows, double origin_x_m = 0.0) {
+  omniflow::OccupancyGrid g;
+  g.width_cells = static_cast<std::uint32_t>(rows.front().size());
+  g.height_cells = static_cast<std::uint32_t>(rows.size());
+  g.resolution_m = 1.0;
+  g.origin_x_m = origin_x_m;
+  for (const auto& row : rows) {
+    for (const char c : row) {
+      g.cells.push_back(c == '#'   ? omniflow::OccupancyGrid::kBlocked
+                        : c == '?' ? omniflow::OccupancyGrid::kUnknown
+                                   : omniflow::OccupancyGrid::kFree);
+    }
+  }
+  return g;
+}
+}  // namespace
+
+TEST_CASE("the map score: Table I's extents and errors, precision and recall within a cell") {
+  // True room (1 m cells): walls around it and a two-cell wall at (3..4, 3).
+  const auto truth = grid_of({"##########",  // z = 0
+                              "#........#",  //
+                              "#........#",  //
+                              "#..##....#",  //
+                              "#........#",  //
+                              "#........#",  //
+                              "##########"});
+  // Built from x = -1: the south wall reaching one cell too far west (within one cell of the
+  // true corner: still a true positive), one cell of the inner wall, and a false obstacle at
+  // (6, 4), more than a cell from anything true.
+  const auto built = grid_of({"##########?",  //
+                              "?.........?",  //
+                              "?.........?",  //
+                              "?...#.....?",  //
+                              "?......#..?",  //
+                              "?.........?",  //
+                              "???????????"},
+                             -1.0);
+  const std::vector<mission::Point> path{{1.5, 1.5}, {2.5, 1.5}};
+  const auto score = mission::score_map(built, truth, path, 2.0);
+  // Eq. 5's extents in whole cells: built h -1..8, v 0..4; true h 0..9, v 0..6.
+  CHECK(score.built.x_min == -1);
+  CHECK(score.built.x_max == 8);
+  CHECK(score.built.z_max == 4);
+  CHECK(score.built.length_m == Approx(10.0));
+  CHECK(score.built.width_m == Approx(5.0));
+  CHECK(score.truth.length_m == Approx(10.0));
+  CHECK(score.truth.width_m == Approx(7.0));
+  CHECK(score.length_error == Approx(0.0).margin(1e-12));
+  CHECK(score.width_error == Approx(2.0 / 7.0));
+  CHECK(score.ratio_error == Approx(2.0 / (10.0 / 7.0) - 1.0));
+  CHECK(score.built_blocked == 12);
+  CHECK(score.true_positives == 11);
+  // Within 2 m of the path's cells (1, 1) and (2, 1), the obstacle surfaces are (1..3, 0) and
+  // (0, 1..2) (the corner (0, 0) has no free neighbour, the inner wall is too far). All but
+  // (0, 2) have a built obstacle within a cell.
+  CHECK(score.visible_surface == 5);
+  CHECK(score.surface_found == 4);
+  // Behind a wall is out of sight: the same path beside a wall that hides the room's north.
+  const auto hidden = grid_of({"#####",  //
+                               "#...#",  //
+                               "#####",  //
+                               "#...#",  //
+                               "#####"});
+  const std::vector<mission::Point> inside{{2.5, 1.5}};
+  const auto behind = mission::score_map(hidden, hidden, inside, 3.0);
+  // Seen: the row-0 wall (1..3, 0), (0, 1), (4, 1) and the row-2 wall (1..3, 2). The far
+  // room's walls at rows 3 and 4 are within 3 m but behind row 2.
+  CHECK(behind.visible_surface == 8);
+  CHECK(behind.surface_found == 8);
 }

@@ -1,7 +1,9 @@
 // The planner node: occupancy grid + current pose + goal in, path out (docs in README.md).
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "grid_search.hpp"
 #include "omniflow/plugin.hpp"
@@ -28,7 +30,9 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"pose", PortDirection::kInput, omniflow::PlanarPose::kTypeName, true, "Where the robot is"},
     {"goal", PortDirection::kInput, omniflow::PlanarPose::kTypeName, true, "Where it should go"},
     {"path", PortDirection::kOutput, omniflow::Path::kTypeName, false,
-     "Cell centres from start to goal, world frame; status says why when there is none"},
+     "Cell centres from the robot's cell to the goal's, world frame, with length_m; status: valid, "
+     "no path, start blocked, goal blocked, out of map, no map or no pose (then no waypoints); "
+     "header.sequence_number: the answered goal's"},
 };
 
 omniflow::PathStatus to_path_status(planning::PlanStatus status) {
@@ -93,15 +97,32 @@ class Planner final : public omniflow::Node {
     }
     // The search state is rebuilt only when a new map arrives (the map is the slow input).
     if (grid_in_.fresh() || !search_) rebuild(*grid);
-    const planning::Cell start = cell_of(*grid, pose->x_m, pose->z_m);
+    const planning::Cell robot_cell = cell_of(*grid, pose->x_m, pose->z_m);
     const planning::Cell target = cell_of(*grid, goal->x_m, goal->z_m);
-    const planning::PlanResult result =
+    // A robot inside the inflation (pushed there, or a map that grew an obstacle beside it)
+    // first leaves it by the shortest way through cells that are really free, as Nav2's
+    // planners do; only a start in an obstacle itself is refused.
+    escape_.clear();
+    planning::Cell start = robot_cell;
+    if (grid_.inside(robot_cell) && grid_.blocked(robot_cell) && raw_.free(robot_cell)) {
+      find_escape(robot_cell);
+      if (!escape_.empty()) start = escape_.back();
+    }
+    planning::PlanResult result =
         algorithm_ == Algorithm::kJps        ? search_->jump_point_search_plus(start, target)
         : algorithm_ == Algorithm::kDijkstra ? search_->dijkstra(start, target, connectivity_)
                                              : search_->astar(start, target, connectivity_);
     path.status = to_path_status(result.status);
     if (result.status != planning::PlanStatus::kFound) return omniflow::Status::ok();
     path.length_m = result.length * grid->resolution_m;
+    if (!escape_.empty()) {
+      for (std::size_t k = 1; k < escape_.size(); ++k) {
+        const int dx = escape_[k].x - escape_[k - 1].x, dy = escape_[k].y - escape_[k - 1].y;
+        path.length_m += std::hypot(dx, dy) * grid->resolution_m;
+      }
+      escape_.pop_back();  // the search's first cell
+      result.cells.insert(result.cells.begin(), escape_.begin(), escape_.end());
+    }
     // Each waypoint faces along its next step; the last one along its last step, or the goal's
     // heading when start and goal share a cell.
     const auto& cells = result.cells;
@@ -127,6 +148,43 @@ class Planner final : public omniflow::Node {
             static_cast<int>(std::floor((z - grid.origin_z_m) / grid.resolution_m))};
   }
 
+  /// Breadth-first, 8-connected without corner cutting, over cells free before inflation, from
+  /// `from` to the nearest cell free after it; escape_ holds the cells from `from` to it, or
+  /// nothing if the inflated region has no way out.
+  void find_escape(planning::Cell from) {
+    const int width = raw_.width();
+    const auto index = [&](planning::Cell c) {
+      return static_cast<std::size_t>(c.y) * width + c.x;
+    };
+    parent_.assign(static_cast<std::size_t>(width) * raw_.height(), -1);
+    queue_.clear();
+    queue_.push_back(from);
+    parent_[index(from)] = static_cast<std::int64_t>(index(from));
+    for (std::size_t head = 0; head < queue_.size(); ++head) {
+      const planning::Cell c = queue_[head];
+      if (grid_.free(c)) {
+        for (planning::Cell at = c;;) {
+          escape_.push_back(at);
+          const auto p = static_cast<std::size_t>(parent_[index(at)]);
+          if (p == index(at)) break;
+          at = {static_cast<int>(p % width), static_cast<int>(p / width)};
+        }
+        std::reverse(escape_.begin(), escape_.end());
+        return;
+      }
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const planning::Cell n{c.x + dx, c.y + dy};
+          if ((dx == 0 && dy == 0) || !raw_.free(n) || parent_[index(n)] >= 0) continue;
+          if (dx != 0 && dy != 0 && (!raw_.free({c.x + dx, c.y}) || !raw_.free({c.x, c.y + dy})))
+            continue;
+          parent_[index(n)] = static_cast<std::int64_t>(index(c));
+          queue_.push_back(n);
+        }
+      }
+    }
+  }
+
   void rebuild(const omniflow::OccupancyGrid& map) {
     planning::Grid grid(static_cast<int>(map.width_cells), static_cast<int>(map.height_cells));
     for (int r = 0; r < grid.height(); ++r) {
@@ -141,6 +199,7 @@ class Planner final : public omniflow::Node {
     }
     search_.reset();
     grid_ = planning::inflate(grid, inflation_radius_m_ / map.resolution_m);
+    raw_ = std::move(grid);
     search_ = std::make_unique<planning::GridSearch>(grid_);
   }
 
@@ -148,7 +207,9 @@ class Planner final : public omniflow::Node {
   planning::Connectivity connectivity_ = planning::Connectivity::kEight;
   double inflation_radius_m_ = 0.0;
   bool unknown_is_blocked_ = true;
-  planning::Grid grid_;
+  planning::Grid grid_, raw_;  ///< Inflated (searched) and as mapped.
+  std::vector<planning::Cell> escape_, queue_;
+  std::vector<std::int64_t> parent_;
   std::unique_ptr<planning::GridSearch> search_;
   omniflow::Input<omniflow::OccupancyGrid> grid_in_;
   omniflow::Input<omniflow::PlanarPose> pose_in_;

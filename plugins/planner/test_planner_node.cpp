@@ -97,8 +97,23 @@ TEST_CASE("no path, blocked ends and out-of-map are statuses, not empty successe
   // Inflated by one cell, the one-cell gap closes (the start stays free).
   CHECK(status("x_m: 0.05, z_m: 0.05", "x_m: 0.95, z_m: 0.05", "inflation_radius_m: 0.1", false) ==
         omniflow::PathStatus::kNoPath);
+  // A start inside the inflation (but not in the wall) leaves it first: here to the west,
+  // where the closed gap leaves no way east.
   CHECK(status("x_m: 0.45, z_m: 0.05", "x_m: 0.95, z_m: 0.05", "inflation_radius_m: 0.1", false) ==
-        omniflow::PathStatus::kStartBlocked);
+        omniflow::PathStatus::kNoPath);
+}
+
+TEST_CASE("a robot inside the inflation plans its way out of it first") {
+  const auto outcome = omniflow::testing::run_graph(
+      with_rows(graph("x_m: 0.45, z_m: 0.05", "x_m: 0.05, z_m: 0.05", "inflation_radius_m: 0.1")));
+  REQUIRE(outcome.error.empty());
+  const omniflow::Path& path = outcome.paths.at("planner.path").back();
+  REQUIRE(path.status == omniflow::PathStatus::kValid);
+  REQUIRE(path.waypoints.size() >= 3);
+  CHECK(path.waypoints.front().x_m == Approx(0.45));  // the robot's own cell, in the inflation
+  CHECK(path.waypoints[1].x_m == Approx(0.35));       // then out, westwards
+  CHECK(path.waypoints.back().x_m == Approx(0.05));
+  CHECK(path.length_m == Approx(0.4).epsilon(1e-9));  // four straight steps
 }
 
 TEST_CASE("jps on a 4-connected grid is refused at configure") {

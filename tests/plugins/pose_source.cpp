@@ -13,6 +13,8 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"jump_x_m", ParamType::kDouble, "m", "0.0", -1e9, 1e9, nullptr, "Size of the jump in x"},
     {"omega_rad_per_s", ParamType::kDouble, "rad/s", "0.0", -100, 100, nullptr,
      "Turn rate: theta grows by this much per second"},
+    {"stamp_delay_s", ParamType::kDouble, "s", "0.0", 0, 10, nullptr,
+     "Each pose published describes (and is stamped with) this long ago, as a camera's does"},
 };
 constexpr omniflow::PortDecl kPorts[] = {
     {"pose", omniflow::PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false, "The pose"},
@@ -29,15 +31,18 @@ class PoseSource final : public omniflow::Node {
     jump_at_ns_ = static_cast<std::int64_t>(p.get_double("jump_at_s") * 1e9);
     jump_x_m_ = p.get_double("jump_x_m");
     omega_rad_per_s_ = p.get_double("omega_rad_per_s");
+    delay_ns_ = static_cast<std::int64_t>(p.get_double("stamp_delay_s") * 1e9);
     output_ = context.output<omniflow::PlanarPose>("pose");
     return omniflow::Status::ok();
   }
   omniflow::Status tick(const omniflow::TickContext& context) override {
+    const std::int64_t seen_ns = context.time_ns - delay_ns_;
+    if (seen_ns < 0) return omniflow::Status::ok();  // nothing seen yet
     auto& pose = output_.write();
     pose = pose_;
-    pose.header.stamp_ns = context.time_ns;
-    if (jump_at_ns_ >= 0 && context.time_ns >= jump_at_ns_) pose.x_m += jump_x_m_;
-    pose.theta_rad += omega_rad_per_s_ * static_cast<double>(context.time_ns) * 1e-9;
+    pose.header.stamp_ns = seen_ns;
+    if (jump_at_ns_ >= 0 && seen_ns >= jump_at_ns_) pose.x_m += jump_x_m_;
+    pose.theta_rad += omega_rad_per_s_ * static_cast<double>(seen_ns) * 1e-9;
     return omniflow::Status::ok();
   }
 
@@ -46,6 +51,7 @@ class PoseSource final : public omniflow::Node {
   std::int64_t jump_at_ns_ = -1;
   double jump_x_m_ = 0.0;
   double omega_rad_per_s_ = 0.0;
+  std::int64_t delay_ns_ = 0;
   omniflow::Output<omniflow::PlanarPose> output_;
 };
 }  // namespace

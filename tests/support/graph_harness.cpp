@@ -79,6 +79,8 @@ class Capture final : public MessageObserver {
     keep(channel, message, outcome_.images);
     keep(channel, message, outcome_.poses3);
     keep(channel, message, outcome_.vo_status);
+    keep(channel, message, outcome_.grids);
+    keep(channel, message, outcome_.point_sets);
     if (graph_.channels[static_cast<std::size_t>(channel)].type->name == Scalar::kTypeName) {
       const auto& scalar = *static_cast<const Scalar*>(message);
       outcome_.scalars[graph_.channel_name(channel)].push_back(

@@ -196,15 +196,19 @@ struct Point3 {
   }
 };
 
-/// A set of 3-D points (keyframe points from VO), in header.frame.
+/// A set of 3-D points (keyframe points from VO), in header.frame. `viewpoint` is where they
+/// were seen from (the keyframe's optical centre), so that a mapper can tell the space between
+/// the two as free.
 struct PointSet {
   static constexpr std::string_view kTypeName = "omniflow.PointSet";
   Header header;
+  Point3 viewpoint;
   std::vector<Point3> points;
 
   template <class Visitor>
   void visit(Visitor&& v) const {
     v("header", header);
+    v("viewpoint", viewpoint);
     v("points", points);
   }
 };

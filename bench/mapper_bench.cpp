@@ -1,0 +1,254 @@
+// The occupancy mapper on a recorded run: time per keyframe, and the built map against the true
+// one (Table I, precision, recall) for a sweep of its parameters. The log needs the point sets
+// (vo.keyframe_points), the true map (map.grid or world.grid) and the true path
+// (robot.true_pose); record them with
+//   omniflow run GRAPH --record run.mcap --record-channel vo.keyframe_points
+//       --record-channel map.grid --record-channel robot.true_pose
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+#include <CLI/CLI.hpp>
+
+#include "mission_report.hpp"
+#include "occupancy_mapper.hpp"
+#include "omniflow/cdr.hpp"
+#include "omniflow/mcap.hpp"
+#include "omniflow/messages.hpp"
+
+namespace {
+
+namespace mapping = omniflow::grid_mapping;
+using Clock = std::chrono::steady_clock;
+
+struct Recorded {
+  std::vector<omniflow::PointSet> sets;
+  omniflow::OccupancyGrid truth;
+  std::vector<omniflow::mission::Point> path;
+  std::vector<std::int64_t> path_stamps;
+};
+
+Recorded load(const std::string& file, const std::string& points_channel) {
+  const omniflow::mcap::Contents log = omniflow::mcap::read(file);
+  Recorded r;
+  for (const auto& m : log.messages) {
+    const std::string& topic = log.channels.at(m.channel_id).topic;
+    if (topic == points_channel) {
+      omniflow::PointSet set;
+      omniflow::cdr::deserialize(m.data, set);
+      r.sets.push_back(std::move(set));
+    } else if (topic == "map.grid" || topic == "world.grid") {
+      omniflow::cdr::deserialize(m.data, r.truth);
+    } else if (topic == "robot.true_pose") {
+      omniflow::PlanarPose pose;
+      omniflow::cdr::deserialize(m.data, pose);
+      r.path.push_back({pose.x_m, pose.z_m});
+      r.path_stamps.push_back(pose.header.stamp_ns);
+    }
+  }
+  return r;
+}
+
+struct Case {
+  std::string name;
+  mapping::MapperSettings settings;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"The occupancy mapper on a recorded run: time per keyframe and map quality"};
+  std::string file, channel = "vo.keyframe_points", sweep = "default";
+  double sight_m = 3.0;
+  bool diagnose = false;
+  app.add_option("log", file, "MCAP log with point sets, the true map and the true path")
+      ->required();
+  app.add_option("--channel", channel, "Point-set channel")->capture_default_str();
+  app.add_option("--sweep", sweep, "default | all")->check(CLI::IsMember({"default", "all"}));
+  app.add_option("--sight-range", sight_m, "Recall: true surfaces within this of the path, m")
+      ->capture_default_str();
+  app.add_flag("--diagnose", diagnose,
+               "Where the band's points lie against the true obstacles along their rays");
+  CLI11_PARSE(app, argc, argv);
+  mapping::MapperSettings base;  // the node's defaults, with the warehouse's footprint
+  Recorded recorded;
+  try {
+    recorded = load(file, channel);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "{}\n", e.what());
+    return 2;
+  }
+  if (recorded.sets.empty() || recorded.truth.width_cells == 0 || recorded.path.empty()) {
+    fmt::print(stderr,
+               "{}: needs {} ({} sets), map.grid or world.grid ({}), robot.true_pose ({} poses)\n",
+               file, channel, recorded.sets.size(),
+               recorded.truth.width_cells ? "found" : "missing", recorded.path.size());
+    return 2;
+  }
+  base.initial_max_x_m = 30.0;
+  base.initial_max_z_m = 20.0;
+  std::vector<Case> cases{{"defaults", base}};
+  if (sweep == "all") {
+    for (double range : {2.0, 3.0, 4.0, 8.0}) {
+      Case c{fmt::format("max_range_m {}", range), base};
+      c.settings.max_range_m = range;
+      cases.push_back(c);
+    }
+    for (double blocked : {0.85, 1.5, 3.0, 5.0}) {
+      Case c{fmt::format("blocked_log_odds {}", blocked), base};
+      c.settings.blocked_log_odds = blocked;
+      cases.push_back(c);
+    }
+    for (double miss : {-0.05, -0.1, -0.4}) {
+      Case c{fmt::format("miss_log_odds {}", miss), base};
+      c.settings.miss_log_odds = miss;
+      cases.push_back(c);
+    }
+    for (double resolution : {0.05, 0.2}) {
+      Case c{fmt::format("resolution_m {}", resolution), base};
+      c.settings.resolution_m = resolution;
+      cases.push_back(c);
+    }
+    for (int t1 : {0, 2, 5, 10, 20}) {
+      Case c{fmt::format("paper rule, T1 = {}", t1), base};
+      c.settings.rule = mapping::MapRule::kPaperCount;
+      c.settings.blocked_count = t1;
+      cases.push_back(c);
+    }
+  }
+  if (diagnose) {
+    // Each point in the height band against the true map along its own ray: how far beyond
+    // (+) or before (-) the first true obstacle it lies, by range. Only finished keyframes'
+    // final sets count once: the last set of each keyframe index.
+    const omniflow::OccupancyGrid& t = recorded.truth;
+    auto blocked = [&](double x, double z) {
+      const auto c = static_cast<long>(std::floor((x - t.origin_x_m) / t.resolution_m));
+      const auto r = static_cast<long>(std::floor((z - t.origin_z_m) / t.resolution_m));
+      if (c < 0 || r < 0 || c >= long(t.width_cells) || r >= long(t.height_cells)) return true;
+      return t.cells[static_cast<std::size_t>(r * t.width_cells + c)] ==
+             omniflow::OccupancyGrid::kBlocked;
+    };
+    std::map<std::uint32_t, const omniflow::PointSet*> last;
+    for (const auto& set : recorded.sets)
+      last[set.header.sequence_number] = &set;
+    const double bins[] = {1, 2, 3, 4, 6, 100};
+    std::vector<std::vector<double>> offsets(std::size(bins));
+    for (const auto& [id, set] : last) {
+      const double vx = set->viewpoint.x_m, vz = set->viewpoint.z_m;
+      for (const auto& p : set->points) {
+        const double height = -p.y_m;
+        if (height < base.min_height_m || height > base.max_height_m) continue;
+        const double dx = p.x_m - vx, dz = p.z_m - vz, range = std::hypot(dx, dz);
+        if (range < 1e-6) continue;
+        double surface = -1;
+        for (double s = 0; s < range + 3.0; s += 0.01) {
+          if (blocked(vx + dx / range * s, vz + dz / range * s)) {
+            surface = s;
+            break;
+          }
+        }
+        if (surface < 0) continue;
+        std::size_t b = 0;
+        while (range > bins[b])
+          ++b;
+        offsets[b].push_back(range - surface);
+      }
+    }
+    {
+      // Heights of the points whose ray meets no true obstacle within range + 0.3 m: floor or
+      // free space, so they should all lie on the floor.
+      std::vector<double> floor_heights;
+      for (const auto& [id, set] : last) {
+        const double vx = set->viewpoint.x_m, vz = set->viewpoint.z_m;
+        for (const auto& p : set->points) {
+          const double dx = p.x_m - vx, dz = p.z_m - vz, range = std::hypot(dx, dz);
+          if (range < 1e-6 || range > 3.0) continue;
+          bool clear = true;
+          for (double s = 0; s < range + 0.3 && clear; s += 0.01)
+            clear = !blocked(vx + dx / range * s, vz + dz / range * s);
+          if (clear) floor_heights.push_back(-p.y_m);
+        }
+      }
+      std::sort(floor_heights.begin(), floor_heights.end());
+      auto q = [&](double f) {
+        return floor_heights[static_cast<std::size_t>(f * (floor_heights.size() - 1))];
+      };
+      if (!floor_heights.empty()) {
+        fmt::print(
+            "heights of {} points in free space within 3 m (should be 0): p5 {:+.3f} p25 "
+            "{:+.3f} median {:+.3f} p75 {:+.3f} p95 {:+.3f}\n",
+            floor_heights.size(), q(0.05), q(0.25), q(0.5), q(0.75), q(0.95));
+      }
+    }
+    {
+      // The keyframes' optical centres against the true pose at their image's stamp (only a
+      // finished keyframe's centre is final; the sets carry the keyframe's own stamp).
+      std::vector<double> errors;
+      for (const auto& [id, set] : last) {
+        const auto it = std::lower_bound(recorded.path_stamps.begin(), recorded.path_stamps.end(),
+                                         set->header.stamp_ns);
+        if (it == recorded.path_stamps.end()) continue;
+        const auto& truth =
+            recorded.path[static_cast<std::size_t>(it - recorded.path_stamps.begin())];
+        errors.push_back(
+            std::hypot(set->viewpoint.x_m - truth.x_m, set->viewpoint.z_m - truth.z_m));
+      }
+      std::sort(errors.begin(), errors.end());
+      if (!errors.empty()) {
+        fmt::print(
+            "viewpoint error of {} keyframes (vs the true pose at the set's stamp): median "
+            "{:.3f} p90 {:.3f} max {:.3f} m\n",
+            errors.size(), errors[errors.size() / 2], errors[errors.size() * 9 / 10],
+            errors.back());
+      }
+    }
+    fmt::print("point beyond (+) the first true obstacle on its ray, metres, by range:\n");
+    double low = 0;
+    for (std::size_t b = 0; b < std::size(bins); ++b) {
+      auto& v = offsets[b];
+      if (v.empty()) continue;
+      std::sort(v.begin(), v.end());
+      auto q = [&](double f) { return v[static_cast<std::size_t>(f * (v.size() - 1))]; };
+      fmt::print(
+          "  {:4.1f}-{:4.1f} m: {:6} points, p10 {:+.3f} p25 {:+.3f} median {:+.3f} p75 "
+          "{:+.3f} p90 {:+.3f}\n",
+          low, bins[b], v.size(), q(0.1), q(0.25), q(0.5), q(0.75), q(0.9));
+      low = bins[b];
+    }
+  }
+  std::size_t points = 0;
+  for (const auto& s : recorded.sets)
+    points += s.points.size();
+  fmt::print("{}: {} point sets ({} points), true map {}x{} at {} m, {} path samples\n", file,
+             recorded.sets.size(), points, recorded.truth.width_cells, recorded.truth.height_cells,
+             recorded.truth.resolution_m, recorded.path.size());
+  fmt::print(
+      "| case | blocked | precision | recall | length err | width err | ratio err | us/set p50 "
+      "| p99 | max |\n|---|---|---|---|---|---|---|---|---|---|\n");
+  for (const Case& c : cases) {
+    mapping::OccupancyMapper mapper(c.settings);
+    std::vector<double> us;
+    us.reserve(recorded.sets.size());
+    for (const auto& set : recorded.sets) {
+      const auto start = Clock::now();
+      mapper.integrate(set.header.sequence_number, set.viewpoint, set.points);
+      us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - start).count());
+    }
+    omniflow::OccupancyGrid built;
+    mapper.fill(built);
+    const auto score = omniflow::mission::score_map(built, recorded.truth, recorded.path, sight_m);
+    std::sort(us.begin(), us.end());
+    auto at = [&](double q) { return us[static_cast<std::size_t>(q * (us.size() - 1))]; };
+    fmt::print(
+        "| {} | {} | {:.3f} | {:.3f} | {:.2f} % | {:.2f} % | {:.2f} % | {:.0f} | {:.0f} | {:.0f} "
+        "|\n",
+        c.name, score.built_blocked, score.precision(), score.recall(), 100 * score.length_error,
+        100 * score.width_error, 100 * score.ratio_error, at(0.5), at(0.99), us.back());
+  }
+  return 0;
+}

@@ -1,0 +1,158 @@
+# The paper's whole system, simulated: the robot drives the warehouse tour with no map given.
+# Its camera (camera_sim, 60 Hz) feeds direct visual odometry; VO's keyframe points build the
+# occupancy grid (grid_mapper) that the planner plans on; the Kalman filter fuses VO's pose
+# (eq. 7) with the encoders; the Fig. 4 tracker drives. The true map serves only the simulator
+# (walls to collide with) and the report (the built map scored against it).
+#
+# Threads as the paper's Fig. 6: control (1 kHz loop), localisation (camera + VO), mapping and
+# planning (mapper + planner).
+#
+# Run:   build/bin/omniflow run graphs/warehouse_vision.yaml     (report + warehouse_vision.png)
+# Check: build/bin/omniflow check graphs/warehouse_vision.yaml
+omniflow: 1
+description: The paper's system in closed loop - camera, direct VO, grid mapping, A*, Fig. 4 tracking, Kalman filter - in an unknown warehouse.
+
+scheduler:
+  mode: simulated        # as fast as possible, deterministic
+  base_rate_hz: 1000     # the encoder and filter rate
+  duration_s: 900        # an upper bound: the mission ends the run when its goals are done
+  seed: 7
+  threads: 3             # control loop, localisation, mapping and planning
+
+nodes:
+  # The true world: for the simulator's collisions and for scoring the built map only.
+  - name: world
+    plugin: map_server
+    rate_hz: 1
+    deadline_s: 0
+    params: {map: ../config/maps/warehouse.yaml}
+
+  - name: mission
+    plugin: mission
+    rate_hz: 100
+    deadline_s: 0
+    params:
+      goals: ../config/missions/warehouse_tour.yaml
+      report_png: warehouse_vision.png
+
+  # Keyframe points to the grid (eq. 4-5, free space along the rays), on the mapping worker.
+  # It polls (VO's sets come at most every 6 frames, 100 ms) so that the planner has a grid,
+  # all unknown, before VO's first keyframe: VO initialises on the wheels' baseline, so the
+  # robot must move first.
+  - name: mapper
+    plugin: grid_mapper
+    rate_hz: 20
+    deadline_s: 0.05
+    group: mapping
+    params:
+      resolution_m: 0.1
+      max_height_m: {file: ../config/robot.yaml, key: body.height_m}
+      # The building's footprint: the goals must lie inside the grid for the planner.
+      min_x_m: 0
+      min_z_m: 0
+      max_x_m: 30
+      max_z_m: 20
+
+  # Plans on the mapping worker; unexplored cells count as free until seen.
+  - name: planner
+    plugin: planner
+    trigger: goal
+    deadline_s: 0.05
+    group: mapping
+    params:
+      algorithm: jps
+      unknown_is_blocked: false
+      inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
+
+  - name: controller
+    plugin: omni_controller
+    rate_hz: 100
+    deadline_s: 0
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
+
+  # The simulated robot stands for the hardware: replay feeds its outputs from the log.
+  - name: robot
+    plugin: robot_sim
+    rate_hz: 1000
+    deadline_s: 0
+    source: true
+    params:
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
+      footprint_radius_m: {file: ../config/robot.yaml, key: body.footprint_radius_m}
+      start_x_m: 2.0
+      start_z_m: 1.5
+      start_theta_rad: 0.0
+
+  # Renders on the localisation worker; each frame becomes visible 1 ms after the pose it shows.
+  - name: camera
+    plugin: camera_sim
+    rate_hz: 1000
+    deadline_s: 0.001
+    group: localisation
+    params:
+      world: ../config/worlds/warehouse.yaml
+      frame_rate_hz: 60
+      height_m: {file: ../config/robot.yaml, key: camera.height_m}
+      publish_depth: false
+
+  # Tracks each frame on the localisation worker; its pose becomes visible 15 ms after the
+  # image, within the 16.7 ms between frames.
+  - name: vo
+    plugin: direct_vo
+    trigger: image
+    deadline_s: 0.015
+    group: localisation
+    params:
+      planar_motion: true
+      camera_height_m: {file: ../config/robot.yaml, key: camera.height_m}
+      origin_x_m: 2.0        # the loading bay: where the robot starts
+      origin_z_m: 1.5
+      origin_theta_rad: 0.0
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+
+  # Starts at the known dock and fuses VO's poses at their image's stamp.
+  - name: filter
+    plugin: kalman_filter
+    rate_hz: 1000
+    deadline_s: 0
+    params:
+      start_at_initial_pose: true
+      initial_x_m: 2.0
+      initial_z_m: 1.5
+      initial_theta_rad: 0.0
+      wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
+      center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
+      first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+
+connections:
+  - world.grid -> robot.grid
+  - mapper.grid -> planner.grid
+  - mapper.grid -> controller.grid
+  - mapper.grid -> mission.grid
+  - mission.goal -> planner.goal
+  - filter.estimate -> planner.pose
+  - planner.path -> controller.path
+  - planner.path -> mission.path
+  - filter.estimate -> controller.pose
+  # The motors act on the command of the previous instant: one base period of actuation delay.
+  - {from: controller.command, to: robot.command, delay: true}
+  - robot.wheel_speeds -> filter.wheel_speeds
+  - robot.wheel_speeds -> vo.wheel_speeds
+  - robot.true_pose -> camera.pose
+  - camera.image -> vo.image
+  - vo.robot_pose -> filter.pose
+  - vo.keyframe_points -> mapper.points
+  - world.grid -> mission.reference_grid
+  - robot.true_pose -> mission.true_pose
+  - robot.collisions -> mission.collisions
+  - filter.estimate -> mission.estimate
+  - {from: controller.status, to: mission.status, delay: true}

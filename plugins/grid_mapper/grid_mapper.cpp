@@ -1,0 +1,151 @@
+// The grid_mapper node: VO's keyframe point sets in, the occupancy grid that the planner plans
+// on out (README.md). The mapping itself is occupancy_mapper.hpp.
+#include <memory>
+#include <optional>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "occupancy_mapper.hpp"
+#include "omniflow/plugin.hpp"
+
+namespace {
+
+using omniflow::ParamType;
+using omniflow::PortDirection;
+namespace mapping = omniflow::grid_mapping;
+
+constexpr omniflow::ParamDecl kParams[] = {
+    {"rule", ParamType::kString, "", "evidence", 0, 0, "evidence|paper",
+     "evidence: log-odds of points (hits) and of the rays through a cell (misses), with unknown "
+     "kept apart; paper: section II.C, blocked when a cell holds more than T1 points, else free"},
+    {"resolution_m", ParamType::kDouble, "m", "0.1", 0.005, 10, nullptr,
+     "Cell size, H = V of eq. 5"},
+    {"min_height_m", ParamType::kDouble, "m", "0.05", -10, 100, nullptr,
+     "Points lower than this above the floor are floor: free, never an obstacle"},
+    {"max_height_m", ParamType::kDouble, "m", "0.5", -10, 100, nullptr,
+     "Points higher than this pass over the robot (its height)"},
+    {"max_range_m", ParamType::kDouble, "m", "6", 0.1, 1000, nullptr,
+     "Points farther than this from their keyframe's optical centre are left out"},
+    {"blocked_count", ParamType::kInt, "", "3", 0, 1e9, nullptr,
+     "T1 of the paper's rule: a cell holding more points than this is blocked"},
+    {"hit_log_odds", ParamType::kDouble, "", "0.85", 1e-6, 100, nullptr,
+     "Evidence that one point in a cell adds (evidence rule)"},
+    {"miss_log_odds", ParamType::kDouble, "", "-0.2", -100, -1e-6, nullptr,
+     "Evidence that one ray crossing a cell adds (evidence rule)"},
+    {"blocked_log_odds", ParamType::kDouble, "", "2.0", -1000, 1000, nullptr,
+     "A cell whose evidence reaches this is blocked (evidence rule)"},
+    {"free_log_odds", ParamType::kDouble, "", "-0.6", -1000, 1000, nullptr,
+     "A cell whose evidence is at most this is free; between the two, unknown (evidence rule)"},
+    {"growth_margin_m", ParamType::kDouble, "m", "2", 0, 1000, nullptr,
+     "When a point falls outside the grid, the grid grows to hold it and this much more"},
+    {"min_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
+     "Initial extents, world frame: the grid covers [min_x_m, max_x_m) x [min_z_m, max_z_m) "
+     "from the start (none when max <= min); the planner needs its goals inside the grid"},
+    {"min_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Initial extents (see min_x_m)"},
+    {"max_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Initial extents (see min_x_m)"},
+    {"max_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Initial extents (see min_x_m)"},
+};
+
+constexpr omniflow::PortDecl kPorts[] = {
+    {"points", PortDirection::kInput, omniflow::PointSet::kTypeName, true,
+     "Keyframe points (eq. 4), world frame, metres, with their viewpoint; the sequence number "
+     "names the keyframe (a set sent again replaces the first)"},
+    {"grid", PortDirection::kOutput, omniflow::OccupancyGrid::kTypeName, false,
+     "The map, world frame: at the first release, then after every keyframe"},
+};
+
+class GridMapperNode final : public omniflow::Node {
+ public:
+  omniflow::Status configure(omniflow::ConfigureContext& context) override {
+    const auto& p = context.params();
+    mapping::MapperSettings s;
+    s.rule = p.get_string("rule") == "paper" ? mapping::MapRule::kPaperCount
+                                             : mapping::MapRule::kEvidence;
+    s.resolution_m = p.get_double("resolution_m");
+    s.min_height_m = p.get_double("min_height_m");
+    s.max_height_m = p.get_double("max_height_m");
+    s.max_range_m = p.get_double("max_range_m");
+    s.blocked_count = static_cast<int>(p.get_int("blocked_count"));
+    s.hit_log_odds = p.get_double("hit_log_odds");
+    s.miss_log_odds = p.get_double("miss_log_odds");
+    s.blocked_log_odds = p.get_double("blocked_log_odds");
+    s.free_log_odds = p.get_double("free_log_odds");
+    s.growth_margin_m = p.get_double("growth_margin_m");
+    s.initial_min_x_m = p.get_double("min_x_m");
+    s.initial_min_z_m = p.get_double("min_z_m");
+    s.initial_max_x_m = p.get_double("max_x_m");
+    s.initial_max_z_m = p.get_double("max_z_m");
+    try {
+      mapper_.emplace(s);
+    } catch (const std::exception& e) {
+      return omniflow::Status::error(e.what());
+    }
+    points_in_ = context.input<omniflow::PointSet>("points");
+    grid_out_ = context.output<omniflow::OccupancyGrid>("grid");
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status tick(const omniflow::TickContext& context) override {
+    bool changed = !published_;
+    if (points_in_.fresh() && points_in_.get() != nullptr) {
+      const omniflow::PointSet& set = *points_in_.get();
+      if (set.header.frame != omniflow::Frame::kWorld) {
+        return omniflow::Status::error(fmt::format(
+            "point set {} is not in the world frame: grid_mapper takes eq. 4's world points",
+            set.header.sequence_number));
+      }
+      // A gap in the channel's sequence is a set that was replaced before this node ran.
+      if (last_channel_sequence_ && points_in_.sequence() > *last_channel_sequence_ + 1)
+        missed_sets_ += points_in_.sequence() - *last_channel_sequence_ - 1;
+      last_channel_sequence_ = points_in_.sequence();
+      try {
+        hits_ += mapper_->integrate(set.header.sequence_number, set.viewpoint, set.points);
+      } catch (const std::runtime_error& e) {
+        return omniflow::Status::error(
+            fmt::format("keyframe {}: {}", set.header.sequence_number, e.what()));
+      }
+      ++sets_;
+      changed = true;
+    }
+    if (changed) {
+      omniflow::OccupancyGrid& grid = grid_out_.write();
+      mapper_->fill(grid);
+      grid.header = {context.time_ns, static_cast<std::uint32_t>(sets_), omniflow::Frame::kWorld};
+      published_ = true;
+    }
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status stop() override {
+    omniflow::OccupancyGrid grid;
+    mapper_->fill(grid);
+    std::size_t blocked = 0, free = 0;
+    for (const std::uint8_t c : grid.cells) {
+      blocked += c == omniflow::OccupancyGrid::kBlocked ? 1 : 0;
+      free += c == omniflow::OccupancyGrid::kFree ? 1 : 0;
+    }
+    fmt::print(stderr,
+               "grid_mapper: {} keyframes ({} point sets, {} missed), {} points, {} obstacle "
+               "hits; {}x{} cells of {} m: {} blocked, {} free, {} unknown\n",
+               mapper_->keyframes(), sets_, missed_sets_, mapper_->points_integrated(), hits_,
+               grid.width_cells, grid.height_cells, grid.resolution_m, blocked, free,
+               grid.cells.size() - blocked - free);
+    return omniflow::Status::ok();
+  }
+
+ private:
+  std::optional<mapping::OccupancyMapper> mapper_;
+  bool published_ = false;
+  std::uint64_t sets_ = 0, missed_sets_ = 0, hits_ = 0;
+  std::optional<std::uint64_t> last_channel_sequence_;
+  omniflow::Input<omniflow::PointSet> points_in_;
+  omniflow::Output<omniflow::OccupancyGrid> grid_out_;
+};
+
+}  // namespace
+
+OMNIFLOW_PLUGIN(GridMapperNode, "grid_mapper", "0.1.0",
+                "Occupancy grid from VO keyframe points (eq. 4-5), free space carved along the "
+                "camera rays",
+                kParams, kPorts)

@@ -1,0 +1,96 @@
+// The mapper in the paper's closed loop (graphs/warehouse_vision.yaml), over its first seconds:
+// a grid before VO's first keyframe, free space where the robot drove, keyframes refreshed and
+// replaced rather than added twice, and bit-identical grids whatever the thread count.
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include <catch2/catch.hpp>
+
+#include "graph_harness.hpp"
+
+namespace {
+
+#ifdef OMNIFLOW_SANITIZE_BUILD
+constexpr const char* kDuration = "scheduler.duration_s=6";  // ten times slower under ASan
+constexpr std::size_t kMinTruePoses = 5000;
+#else
+constexpr const char* kDuration = "scheduler.duration_s=10";
+constexpr std::size_t kMinTruePoses = 9000;
+#endif
+
+std::uint8_t cell_at(const omniflow::OccupancyGrid& grid, double x_m, double z_m) {
+  const auto c = static_cast<std::int64_t>(std::floor((x_m - grid.origin_x_m) / grid.resolution_m));
+  const auto r = static_cast<std::int64_t>(std::floor((z_m - grid.origin_z_m) / grid.resolution_m));
+  REQUIRE(c >= 0);
+  REQUIRE(r >= 0);
+  REQUIRE(c < grid.width_cells);
+  REQUIRE(r < grid.height_cells);
+  return grid.cells[static_cast<std::size_t>(r * grid.width_cells + c)];
+}
+
+}  // namespace
+
+TEST_CASE("the vision tour's first seconds: a map built as the robot goes") {
+  const std::filesystem::path graph =
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_vision.yaml";
+  std::uint64_t first_digest = 0;
+  for (int threads : {1, 3}) {
+    INFO(threads << " threads");
+    auto outcome = omniflow::testing::run_graph_file(
+        graph,
+        {kDuration, "scheduler.threads=" + std::to_string(threads), "mission.report_png=''"});
+    REQUIRE(outcome.error.empty());
+    const auto& grids = outcome.grids["mapper.grid"];
+    REQUIRE(grids.size() > 10);
+    // The first grid, before any keyframe: the building's footprint, all unknown, so that the
+    // planner can plan and the robot move (VO initialises on the wheels' baseline).
+    const auto& first = grids.front();
+    CHECK(first.header.stamp_ns == 0);
+    CHECK(first.width_cells == 300);
+    CHECK(first.height_cells == 200);
+    CHECK(std::count(first.cells.begin(), first.cells.end(), omniflow::OccupancyGrid::kUnknown) ==
+          300 * 200);
+    // The planner answered "no map" first and the mission asked again: the robot drives.
+    const auto& paths = outcome.paths["planner.path"];
+    REQUIRE(!paths.empty());
+    CHECK(paths.front().status == omniflow::PathStatus::kNoMap);
+    CHECK(std::any_of(paths.begin(), paths.end(),
+                      [](const auto& p) { return p.status == omniflow::PathStatus::kValid; }));
+    // Where the robot drove is free (or not yet decided), never blocked; free space was seen.
+    const auto& last = grids.back();
+    const auto& truth = outcome.poses["robot.true_pose"];
+    REQUIRE(truth.size() > kMinTruePoses);
+    std::size_t free_on_path = 0, samples = 0;
+    for (std::size_t k = 0; k < truth.size(); k += 100) {
+      const std::uint8_t c = cell_at(last, truth[k].x_m, truth[k].z_m);
+      CHECK(c != omniflow::OccupancyGrid::kBlocked);
+      free_on_path += c == omniflow::OccupancyGrid::kFree ? 1 : 0;
+      ++samples;
+    }
+    CHECK(free_on_path > samples / 2);
+    CHECK(std::count(last.cells.begin(), last.cells.end(), omniflow::OccupancyGrid::kFree) > 1000);
+    // VO refreshes the current keyframe's set (one sequence number, one stamp: its image's) and
+    // then replaces it with the final version.
+    const auto& sets = outcome.point_sets["vo.keyframe_points"];
+    std::map<std::uint32_t, std::set<std::int64_t>> stamps;
+    std::map<std::uint32_t, int> count;
+    for (const auto& s : sets) {
+      stamps[s.header.sequence_number].insert(s.header.stamp_ns);
+      ++count[s.header.sequence_number];
+    }
+    REQUIRE(count.size() >= 2);
+    bool refreshed = false;
+    for (const auto& [keyframe, n] : count) {
+      INFO("keyframe " << keyframe);
+      CHECK(stamps[keyframe].size() == 1);
+      refreshed |= n > 1;
+    }
+    CHECK(refreshed);
+    if (threads == 1) {
+      first_digest = outcome.digests["mapper.grid"];
+    } else {
+      CHECK(outcome.digests["mapper.grid"] == first_digest);
+    }
+  }
+}
