@@ -112,6 +112,13 @@ std::string describe_difference(const MessageTypeInfo& type, const std::vector<s
       std::memcpy(&ip, &p, 8);
       ulps = std::abs((ir < 0 ? INT64_MIN - ir : ir) - (ip < 0 ? INT64_MIN - ip : ip));
     }
+    // ULPs tell a rounding difference from a real one; for counts and codes (every field is
+    // flattened to a double) or a large change, the count of doubles between means nothing.
+    const bool rounding_sized = ulps > 0 && ulps <= (std::int64_t{1} << 32);
+    if (!rounding_sized) {
+      return fmt::format("field {}: recorded {:.17g}, replayed {:.17g} (difference {:.3g})",
+                         recorded[k].path, r, p, p - r);
+    }
     return fmt::format("field {}: recorded {:.17g}, replayed {:.17g} (difference {:.3g}, {} ulp)",
                        recorded[k].path, r, p, p - r, ulps);
   }

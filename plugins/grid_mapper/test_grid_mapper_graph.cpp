@@ -94,3 +94,24 @@ TEST_CASE("the vision tour's first seconds: a map built as the robot goes") {
     }
   }
 }
+
+TEST_CASE("a recorded vision run replays bit for bit, and a changed mapper parameter is located") {
+  const std::filesystem::path graph =
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_vision.yaml";
+  const auto dir = omniflow::testing::make_temp_dir("vision-replay");
+  const auto log = dir / "vision.mcap";
+  std::string output;
+  // 4 s: VO initialised, keyframes mapped, the robot under way (the run is cut short, which is
+  // not a failure of the mission).
+  REQUIRE(omniflow::testing::run_cli("run -q " + graph.string() +
+                                         " --duration 4 --set \"mission.report_png=''\" --record " +
+                                         log.string(),
+                                     output) == 0);
+  INFO(output);
+  CHECK(omniflow::testing::run_cli("replay " + log.string() + " --verify", output) == 0);
+  CHECK(output.find(" 0 differ") != std::string::npos);
+  CHECK(omniflow::testing::run_cli(
+            "replay " + log.string() + " --verify --set mapper.miss_log_odds=-0.25", output) == 6);
+  CHECK(output.find("first divergence: node 'mapper', port 'grid'") != std::string::npos);
+  std::filesystem::remove_all(dir);
+}
