@@ -273,30 +273,14 @@ class DirectVoNode final : public omniflow::Node {
       frames_since_points_ = 0;
       const auto& points = vo_->current_keyframe_points();
       if (!points.empty()) {
-        omniflow::PointSet& set = points_out_.write();
-        set.header = world_header;
-        set.header.stamp_ns = keyframe_stamp_ns_;
-        set.header.sequence_number = vo_->current_keyframe_index();
-        const Eigen::Vector3d& centre = vo_->current_keyframe_centre();
-        set.viewpoint = {static_cast<float>(centre.x()), static_cast<float>(centre.y()),
-                         static_cast<float>(centre.z())};
-        set.points.clear();
-        for (const Eigen::Vector3f& p : points)
-          set.points.push_back({p.x(), p.y(), p.z()});
+        publish_points(world_header, keyframe_stamp_ns_, vo_->current_keyframe_index(),
+                       vo_->current_keyframe_centre(), points);
       }
     }
     if (result.keyframe_finished) {
       frames_since_points_ = 0;
-      omniflow::PointSet& set = points_out_.write();
-      set.header = world_header;
-      set.header.stamp_ns = finished_keyframe_stamp_ns_;
-      set.header.sequence_number = result.keyframe_index - 1;
-      const Eigen::Vector3d& centre = vo_->finished_keyframe_centre();
-      set.viewpoint = {static_cast<float>(centre.x()), static_cast<float>(centre.y()),
-                       static_cast<float>(centre.z())};
-      set.points.clear();
-      for (const Eigen::Vector3f& p : vo_->finished_keyframe_points())
-        set.points.push_back({p.x(), p.y(), p.z()});
+      publish_points(world_header, finished_keyframe_stamp_ns_, result.keyframe_index - 1,
+                     vo_->finished_keyframe_centre(), vo_->finished_keyframe_points());
     }
     omniflow::VisualOdometryStatus& status = status_out_.write();
     status.header = {image.header.stamp_ns, image.header.sequence_number, omniflow::Frame::kCamera};
@@ -314,6 +298,21 @@ class DirectVoNode final : public omniflow::Node {
   }
 
  private:
+  /// One keyframe's points (eq. 4) on keyframe_points, stamped with the keyframe's own image.
+  void publish_points(const omniflow::Header& header, std::int64_t keyframe_stamp_ns,
+                      std::uint32_t keyframe_index, const Eigen::Vector3d& centre,
+                      const std::vector<Eigen::Vector3f>& points) {
+    omniflow::PointSet& set = points_out_.write();
+    set.header = header;
+    set.header.stamp_ns = keyframe_stamp_ns;
+    set.header.sequence_number = keyframe_index;
+    set.viewpoint = {static_cast<float>(centre.x()), static_cast<float>(centre.y()),
+                     static_cast<float>(centre.z())};
+    set.points.clear();
+    for (const Eigen::Vector3f& p : points)
+      set.points.push_back({p.x(), p.y(), p.z()});
+  }
+
   /// Wheel odometry at the image's stamp: eq. 6 inverted, integrated by the trapezoid rule
   /// between frames (the encoder rate is higher than the camera's, but the motors' lag keeps the
   /// speeds smooth over a frame). nullptr when no encoder is connected.

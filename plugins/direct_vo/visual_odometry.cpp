@@ -638,26 +638,25 @@ void DirectVisualOdometry::set_keyframe_depths(const float* depth_m, double rela
   if (state_ == VisualOdometryState::kInitializing) state_ = VisualOdometryState::kTracking;
 }
 
-const std::vector<Eigen::Vector3f>& DirectVisualOdometry::current_keyframe_points() {
-  current_.clear();
-  for (const Point& point : points_) {
-    if (!mappable(point)) continue;
-    const Eigen::Vector3d in_keyframe =
-        Eigen::Vector3d(point.xn, point.yn, 1.0) * (1.0 / point.inverse_depth);
-    current_.push_back((world_from_keyframe_ * in_keyframe).cast<float>());  // eq. 4
-  }
-  return current_;
-}
-
-void DirectVisualOdometry::finish_keyframe(double correction) {
-  finished_.clear();
-  finished_centre_ = world_from_keyframe_.translation;
+void DirectVisualOdometry::mappable_points_in_world(double correction,
+                                                    std::vector<Eigen::Vector3f>& out) const {
+  out.clear();
   for (const Point& point : points_) {
     if (!mappable(point)) continue;
     const Eigen::Vector3d in_keyframe =
         Eigen::Vector3d(point.xn, point.yn, 1.0) * (correction / point.inverse_depth);
-    finished_.push_back((world_from_keyframe_ * in_keyframe).cast<float>());  // eq. 4
+    out.push_back((world_from_keyframe_ * in_keyframe).cast<float>());  // eq. 4
   }
+}
+
+const std::vector<Eigen::Vector3f>& DirectVisualOdometry::current_keyframe_points() {
+  mappable_points_in_world(1.0, current_);
+  return current_;
+}
+
+void DirectVisualOdometry::finish_keyframe(double correction) {
+  finished_centre_ = world_from_keyframe_.translation;
+  mappable_points_in_world(correction, finished_);
 }
 
 // The floor under a level camera (the paper's mounting: the OXZ plane parallel to the ground):

@@ -157,6 +157,9 @@ class DirectVisualOdometry final {
   void update_depths(const SE3& frame_from_keyframe, double alpha, double beta);
   void make_keyframe(const std::optional<SE3>& new_from_old);
   void finish_keyframe(double correction);
+  /// The mappable points of the current keyframe in the world frame (eq. 4), their depths
+  /// times `correction`.
+  void mappable_points_in_world(double correction, std::vector<Eigen::Vector3f>& out) const;
   void prepare_references();
   double mean_translational_flow(const SE3& frame_from_keyframe) const;
   int mark_visible(const SE3& frame_from_keyframe);

@@ -149,7 +149,7 @@ class KalmanFilterNode final : public omniflow::Node {
     }
     if (wheels != nullptr) update_from_wheels(*wheels);
     remember(context.time_ns, wheels);
-    if (pose != nullptr) fuse_pose(*pose, context.time_ns);
+    if (pose != nullptr) fuse_pose(*pose);
     publish(context);
     return omniflow::Status::ok();
   }
@@ -189,7 +189,7 @@ class KalmanFilterNode final : public omniflow::Node {
     PlanarKalmanFilter::State state;
     PlanarKalmanFilter::Covariance covariance;
     bool has_wheels = false;
-    std::array<double, 3> wheel_rad_per_s{};
+    omniflow::WheelSpeeds wheels;
   };
 
   void remember(std::int64_t time_ns, const omniflow::WheelSpeeds* wheels) {
@@ -198,10 +198,7 @@ class KalmanFilterNode final : public omniflow::Node {
     entry.state = filter_->state();
     entry.covariance = filter_->covariance();
     entry.has_wheels = wheels != nullptr;
-    if (wheels) {
-      for (std::size_t w = 0; w < 3; ++w)
-        entry.wheel_rad_per_s[w] = wheels->wheel_rad_per_s[w];
-    }
+    if (wheels) entry.wheels = *wheels;
     history_next_ = (history_next_ + 1) % history_.size();
     history_count_ = std::min(history_count_ + 1, history_.size());
   }
@@ -214,7 +211,7 @@ class KalmanFilterNode final : public omniflow::Node {
   // before it arrives: fusing it as if it were current would pull the estimate back along the
   // path by the distance driven meanwhile. It is fused at the tick of its stamp, and the
   // encoder updates since are replayed on top.
-  void fuse_pose(const omniflow::PlanarPose& pose, std::int64_t now_ns) {
+  void fuse_pose(const omniflow::PlanarPose& pose) {
     std::size_t age = 0;
     while (age < history_count_ && history_back(age).time_ns > pose.header.stamp_ns)
       ++age;
@@ -238,16 +235,10 @@ class KalmanFilterNode final : public omniflow::Node {
     for (std::size_t later = age; later-- > 0;) {
       HistoryEntry& entry = history_back(later);
       filter_->predict(dt_s_);
-      if (entry.has_wheels) {
-        omniflow::WheelSpeeds wheels;
-        for (std::size_t w = 0; w < 3; ++w)
-          wheels.wheel_rad_per_s[w] = entry.wheel_rad_per_s[w];
-        update_from_wheels(wheels, /*count=*/false);
-      }
+      if (entry.has_wheels) update_from_wheels(entry.wheels, /*count=*/false);
       entry.state = filter_->state();
       entry.covariance = filter_->covariance();
     }
-    (void)now_ns;
     if (consecutive_rejections_ >= reinitialise_after_) {
       initialised_ = false;
       consecutive_rejections_ = 0;
