@@ -13,6 +13,7 @@ endif()
 option(OMNIFLOW_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(OMNIFLOW_BUILD_TESTS "Build the tests" ON)
 option(OMNIFLOW_BUILD_BENCH "Build the benchmarks" ON)
+option(OMNIFLOW_FUZZ "Build the libFuzzer targets (clang; see tests/fuzz/README.md)" OFF)
 
 include(GNUInstallDirs)
 
@@ -23,6 +24,16 @@ if(OMNIFLOW_SANITIZE)
   # -O1 keeps the stack traces readable while making Eigen and the long simulations about ten
   # times faster than -O0, which keeps the sanitizer test run within CI's budget.
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all -O1)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(OMNIFLOW_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "OMNIFLOW_FUZZ needs clang (libFuzzer): configure with CXX=clang++")
+  endif()
+  # Coverage for libFuzzer on everything we compile, and the sanitizers that turn silent
+  # corruption into findings. The fuzz targets add the libFuzzer main when they link.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g -O1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -101,4 +112,7 @@ if(OMNIFLOW_BUILD_TESTS)
 endif()
 if(OMNIFLOW_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(OMNIFLOW_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -5,7 +5,7 @@ omniflow_find_opencv(core imgproc calib3d videoio)
 # YAML files with file:line:column errors, for every loader of configuration files.
 add_library(omniflow_yaml_file INTERFACE)
 target_include_directories(omniflow_yaml_file INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/common/include)
-target_link_libraries(omniflow_yaml_file INTERFACE yaml-cpp fmt::fmt)
+target_link_libraries(omniflow_yaml_file INTERFACE omniflow_plugin_api yaml-cpp fmt::fmt)
 
 add_library(omniflow_camera_driver STATIC camera/src/camera_calibration.cpp camera/src/v4l2_camera.cpp)
 target_include_directories(omniflow_camera_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/camera/include)

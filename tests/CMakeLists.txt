@@ -29,6 +29,7 @@ omniflow_framework_test(test_trajectory_eval)
 omniflow_framework_test(test_omni_kinematics)
 omniflow_framework_test(test_recording)
 omniflow_framework_test(test_replay)
+omniflow_framework_test(test_log_damage)
 add_dependencies(test_replay omniflow_map_server omniflow_mission omniflow_planner
   omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow)
 add_dependencies(test_recording omniflow_map_server omniflow_mission omniflow_planner

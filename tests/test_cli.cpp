@@ -229,7 +229,55 @@ TEST_CASE("a graph that is a directory, a FIFO, binary or unreadable: each is sa
   const auto binary = dir / "binary.yaml";
   std::ofstream(binary) << std::string("nodes: []\n\0\x01", 13);
   CHECK(run_cli("check " + binary.string(), out) == 3);
-  CHECK_THAT(out, Catch::Contains("binary.yaml:2:0: error: the file holds a NUL byte"));
+  CHECK_THAT(out, Catch::Contains("binary.yaml:2:1: error: the graph file holds a NUL byte"));
+  // CR-only line ends: yaml-cpp would read one long line and complain about its structure.
+  const auto classic_mac = dir / "classic-mac.yaml";
+  std::ofstream(classic_mac) << "omniflow: 1\rnodes: []\r";
+  CHECK(run_cli("check " + classic_mac.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("classic-mac.yaml:1:12: error: the graph file ends a line with "
+                                  "a lone carriage return (CR-only line ends"));
+  // CR LF is fine: an empty graph, valid.
+  const auto windows = dir / "windows.yaml";
+  std::ofstream(windows) << "omniflow: 1\r\nnodes: []\r\n";
+  CHECK(run_cli("check " + windows.string(), out) == 0);
+  CHECK_THAT(out, !Catch::Contains("carriage return"));
+  // Nesting past what the parser can recurse: refused by depth, with where it got too deep.
+  const auto deep = dir / "deep.yaml";
+  std::ofstream(deep) << "omniflow: 1\nnodes: " << std::string(5000, '[') << std::string(5000, ']')
+                      << "\n";
+  CHECK(run_cli("check " + deep.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("deep.yaml:2:72: error: the graph file nests '[' and '{' more "
+                                  "than 64 levels deep"));
+  // A ',' where yaml-cpp 0.7.0 would loop allocating until memory runs out (found by fuzzing).
+  const auto comma = dir / "comma.yaml";
+  std::ofstream(comma) << "  nodes: []\n , x\n";
+  CHECK(run_cli("check " + comma.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("comma.yaml:2:2: error: the graph file holds more than one "
+                                  "YAML document"));
+  // The same as the first token after comment lines.
+  std::ofstream(comma) << "# a graph\n# [draft\n, x\n";
+  CHECK(run_cli("check " + comma.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("comma.yaml:3:1: error: the graph file holds more than one"));
+  // And after a block list at the document's own indentation (the third finding).
+  std::ofstream(comma) << "  - a\n  , b\n";
+  CHECK(run_cli("check " + comma.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("comma.yaml:2:3: error: the graph file holds more than one"));
+  // Aliases of aliases: 13 lines that stand for 16 million nodes (found by fuzzing: the checks
+  // walked them for minutes). Refused by their expanded size, at once.
+  std::string laughs = "a0: &a0 [x, x]\n";
+  for (int level = 1; level <= 12; ++level) {
+    const auto below = fmt::format("*a{}", level - 1);
+    laughs += fmt::format("a{}: &a{} [{}, {}, {}, {}]\n", level, level, below, below, below, below);
+  }
+  const auto aliases = dir / "aliases.yaml";
+  std::ofstream(aliases) << laughs << "nodes: []\n";
+  CHECK(run_cli("check " + aliases.string(), out) == 3);
+  CHECK_THAT(out, Catch::Contains("aliases.yaml:1:1: error: the graph file stands for more than "
+                                  "100000 YAML nodes once its aliases"));
+  // Brackets in a comment are not nesting.
+  const auto commented = dir / "commented.yaml";
+  std::ofstream(commented) << "omniflow: 1  # " << std::string(100, '[') << "\nnodes: []\n";
+  CHECK(run_cli("check " + commented.string(), out) == 0);
   CHECK(run_cli("check " + (dir / "missing.yaml").string(), out) == 3);
   CHECK_THAT(out, Catch::Contains("no such graph file"));
   // Unreadable: as a user without the rights (root reads everything).

@@ -395,6 +395,16 @@ TEST_CASE("time values must fit logical time: no infinite runs from a valid-look
   yaml.replace(yaml.find("base_rate_hz: 1000"), 18, "base_rate_hz: .inf");
   CHECK_THAT(omniflow::testing::check_graph(yaml),
              Catch::Contains("base_rate_hz must be greater than 0 and at most 1e9"));
+  // A deadline or a period past the longest run (found by fuzz_graph: 1e108 s overflowed the
+  // tick count) is refused as such, not converted.
+  yaml = kBase;
+  yaml.replace(yaml.find("trigger: input"), 14, "trigger: input\n    deadline_s: 1e108");
+  CHECK_THAT(omniflow::testing::check_graph(yaml),
+             Catch::Contains("deadline_s 1e+108 of node 'lpf' is longer than the longest run"));
+  yaml = kBase;
+  yaml.replace(yaml.find(" rate_hz: 100"), 13, " rate_hz: 1e-300");
+  CHECK_THAT(omniflow::testing::check_graph(yaml),
+             Catch::Contains("of node 'src' is less than once in the longest run"));
 }
 
 TEST_CASE("a key twice, or a second YAML document, is an error, not a silent merge") {
@@ -406,7 +416,7 @@ TEST_CASE("a key twice, or a second YAML document, is an error, not a silent mer
   CHECK_THAT(omniflow::testing::check_graph(yaml),
              Catch::Contains(":13:7: error: duplicate key 'cutoff_hz' (first at line 12)"));
   CHECK_THAT(omniflow::testing::check_graph(kBase + "---\nnodes: []\n"),
-             Catch::Contains("the graph file holds 2 YAML documents; it must be one"));
+             Catch::Contains("the graph file holds more than one YAML document; it must be one"));
 }
 
 TEST_CASE("one mistake, one message: an unknown or empty plugin does not cascade") {

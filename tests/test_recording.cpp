@@ -161,9 +161,9 @@ TEST_CASE("a recorded tour holds every channel, with the streams the run produce
   CHECK_THAT(out, Catch::Contains("0.000000000 2."));
   CHECK(run_cli("log export " + file.string() + " --channel controller.status", out) == 0);
   CHECK_THAT(out, Catch::StartsWith("log_time_ns,header.stamp_ns,header.sequence_number"));
-  CHECK(run_cli("log export " + file.string() + " --channel nowhere.port", out) == 1);
+  CHECK(run_cli("log export " + file.string() + " --channel nowhere.port", out) == 2);
   CHECK_THAT(out, Catch::Contains("no channel 'nowhere.port' (the log has: map.grid"));
-  CHECK(run_cli("log export " + file.string() + " --channel controller.status --tum", out) == 1);
+  CHECK(run_cli("log export " + file.string() + " --channel controller.status --tum", out) == 2);
   CHECK_THAT(out, Catch::Contains("--tum needs a pose channel"));
 }
 
@@ -257,7 +257,7 @@ TEST_CASE("a log cut short, a damaged chunk and an older schema give clear error
   // Not MCAP at all, and no file.
   write_bytes(dir / "junk.mcap", {1, 2, 3, 4, 5, 6, 7, 8, 9, 10});
   CHECK_THROWS_WITH(omniflow::mcap::read(dir / "junk.mcap"), Catch::Contains("not an MCAP file"));
-  CHECK(run_cli("log info " + (dir / "nothing.mcap").string(), out) == 1);
+  CHECK(run_cli("log info " + (dir / "nothing.mcap").string(), out) == 2);
   CHECK_THAT(out, Catch::Contains("nothing.mcap: no such file"));
 
   // A channel whose schema hash is not this build's: refused with the reason.
@@ -273,7 +273,7 @@ TEST_CASE("a log cut short, a damaged chunk and an older schema give clear error
     REQUIRE(writer.ok());
   }
   CHECK(run_cli("log export " + (dir / "old.mcap").string() + " --channel robot.true_pose", out) ==
-        1);
+        2);
   CHECK_THAT(out, Catch::Contains("was recorded with another schema of omniflow.PlanarPose"));
 }
 
@@ -403,6 +403,39 @@ TEST_CASE("a full ring and a full disk are counted and reported, never silent") 
         1);
   CHECK_THAT(out, Catch::Contains("/dev/full: write failed"));
   CHECK_THAT(out, Catch::Contains("No space left on device"));
+
+  // A disk that fills up mid-run (a 1 MiB file-size limit): the count printed is what reached
+  // the file, and the file holds exactly that many.
+  const auto full = omniflow::testing::make_temp_dir("fills-up") / "full.mcap";
+  CHECK(omniflow::testing::run_cli_after(
+            "trap '' XFSZ; ulimit -f 1024",
+            fmt::format("run -q {} --duration 10 --set mission.report_png=\"''\" --record {}",
+                        kGraph.string(), full.string()),
+            out) == 1);
+  INFO(out);
+  const auto partial = omniflow::mcap::read(full);
+  CHECK(partial.messages.size() > 0);
+  CHECK_THAT(out, Catch::Contains(fmt::format("recorded {} messages", partial.messages.size())));
+  CHECK_THAT(out, Catch::Contains(fmt::format("({} of ", partial.messages.size())));
+  CHECK_THAT(out, Catch::Contains("File too large"));
+}
+
+TEST_CASE("a message larger than the recorder's ring is named, with the ring size it needs") {
+  // A 1280x960 camera frame is 1.2 MiB; a 1 MiB ring can never hold it.
+  const auto graph = std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/signal_demo.yaml";
+  const auto file = omniflow::testing::make_temp_dir("oversize") / "big.mcap";
+  std::string out;
+  CHECK(run_cli(fmt::format("run -q {} --duration 0.2 --record {} --record-ring-mib 1 "
+                            "--set camera.width_px=1280 --set camera.height_px=960",
+                            graph.string(), file.string()),
+                out) == 1);
+  CHECK_THAT(out, Catch::Contains("dropped"));
+  CHECK_THAT(out, Catch::Contains("larger than its ring buffer: 'camera.image' needs 1.2 MiB, the "
+                                  "ring holds 1 MiB; record with --record-ring-mib 3 or more"));
+  CHECK_THAT(out, !Catch::Contains("the disk is slower"));
+  CHECK(run_cli(fmt::format("run -q {} --duration 0.2 --record {} --record-ring-mib 0",
+                            graph.string(), file.string()),
+                out) == 2);
 }
 
 TEST_CASE("the committed IDL file is what the message types generate") {

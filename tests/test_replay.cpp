@@ -110,12 +110,47 @@ TEST_CASE("a cut or damaged log gives a partial replay, a foreign one a clear er
   CHECK(run_cli(
             fmt::format("replay {} --verify",
                         write_copy("junk.mcap", {'n', 'o', 't', ' ', 'm', 'c', 'a', 'p'}).string()),
-            out) == 1);
+            out) == 2);
   CHECK_THAT(out, Contains("not an MCAP file"));
   cut.resize(200);  // magic, header and a few schema bytes: nothing to replay
   CHECK(run_cli(fmt::format("replay {} --verify", write_copy("stub.mcap", cut).string()), out) ==
         1);
   CHECK_THAT(out, Contains("error: replay of"));
+}
+
+TEST_CASE("a recorded source message that does not decode fails the replay, named") {
+  // A map cut in half: the CDR decoder refuses it, and the replay must say so (channel, message,
+  // cause) and fail, with or without --verify.
+  const auto log = omniflow::mcap::read(tour_log());
+  const auto path = tour_log().parent_path() / "undecodable.mcap";
+  std::string map_topic;
+  {
+    omniflow::mcap::Writer writer(path, {});
+    for (const auto& [name, values] : log.metadata)
+      writer.add_metadata(name, values);
+    auto channels = omniflow::mcap::copy_channels(log, writer);
+    for (const auto& [id, channel] : log.channels) {
+      if (channel.metadata.at("omniflow.type") == "omniflow.OccupancyGrid")
+        map_topic = channel.topic;
+    }
+    REQUIRE(!map_topic.empty());
+    for (auto m : log.messages) {
+      // Half the map: its cell sequence now claims more cells than the message holds.
+      if (log.channels.at(m.channel_id).topic == map_topic) m.data.resize(m.data.size() / 2);
+      writer.write_message(channels[m.channel_id], m.sequence, m.log_time_ns, m.publish_time_ns,
+                           m.data);
+    }
+    writer.close();
+    REQUIRE(writer.ok());
+  }
+  std::string out;
+  for (const char* verify : {"", " --verify"}) {
+    CHECK(run_cli(fmt::format("replay {}{}", path.string(), verify), out) == 1);
+    CHECK_THAT(out, Contains(fmt::format(
+                        "recorded message 0 of '{}' (at 0.000000 s) does not decode", map_topic)));
+    CHECK_THAT(out, Contains("replay of"));
+    CHECK_THAT(out, !Contains("first divergence"));
+  }
 }
 
 TEST_CASE("a log from an older schema is refused with the reason") {

@@ -295,6 +295,40 @@ TEST_CASE("step() advances one base period at a time") {
   REQUIRE(scheduler.stop().is_ok());
 }
 
+namespace {
+/// One realtime run of `graph` with its node's `on_miss: %s` set to `policy`.
+omniflow::testing::RunOutcome run_with_policy(std::string graph, const char* policy) {
+  graph.replace(graph.find("%s"), 2, policy);
+  return run_graph(graph);
+}
+
+/// `skip`: only the jobs that did not spin (odd counts) ever reach readers.
+void check_late_results_discarded(const omniflow::testing::RunOutcome& outcome) {
+  REQUIRE(outcome.error.empty());
+  // Releases that overran the one before are skipped on a loaded machine, so count the slow
+  // jobs that actually ran (even release numbers) rather than assume all 20 releases did.
+  const auto& statistics = outcome.scheduler->statistics(0);
+  const auto jobs = statistics.ticks.load();
+  REQUIRE(jobs >= 4);
+  CHECK(statistics.deadline_misses.load() >= jobs / 2);
+  const auto published = outcome.scalars.count("slow.count")
+                             ? outcome.scalars.at("slow.count")
+                             : std::vector<omniflow::testing::ScalarSample>{};
+  for (const auto& sample : published)
+    CHECK(static_cast<long>(sample.value) % 2 == 1);
+}
+
+/// `hold`: readers are handed the previous message again.
+void check_previous_repeated(const omniflow::testing::RunOutcome& outcome) {
+  REQUIRE(outcome.error.empty());
+  const auto& published = outcome.scalars.at("slow.count");
+  bool repeated = false;
+  for (std::size_t k = 1; k < published.size(); ++k)
+    repeated |= published[k].value == published[k - 1].value;
+  CHECK(repeated);
+}
+}  // namespace
+
 // Realtime: a job that overruns its deadline is a miss, and the policy decides what readers see.
 // The slow job spins 6 ms against a 2 ms deadline, so these hold on any machine that runs at all:
 // a miss is judged by when the job returned, however late the scheduler thread itself runs.
@@ -305,39 +339,41 @@ nodes:
   - {name: slow, plugin: counter_source, rate_hz: 100, deadline_s: 0.002, on_miss: %s,
      params: {busy_us: 6000, busy_every: 2}}
 )";
-  auto with = [&](const char* policy) {
-    std::string yaml = graph;
-    yaml.replace(yaml.find("%s"), 2, policy);
-    return run_graph(yaml);
-  };
   SECTION("skip: late results are discarded") {
-    const auto outcome = with("skip");
-    REQUIRE(outcome.error.empty());
-    // Releases that overran the one before are skipped on a loaded machine, so count the slow
-    // jobs that actually ran (even release numbers) rather than assume all 20 releases did.
-    const auto& statistics = outcome.scheduler->statistics(0);
-    const auto jobs = statistics.ticks.load();
-    REQUIRE(jobs >= 4);
-    CHECK(statistics.deadline_misses.load() >= jobs / 2);
-    const auto published = outcome.scalars.count("slow.count")
-                               ? outcome.scalars.at("slow.count")
-                               : std::vector<omniflow::testing::ScalarSample>{};
-    for (const auto& sample : published)
-      CHECK(static_cast<long>(sample.value) % 2 == 1);
+    check_late_results_discarded(run_with_policy(graph, "skip"));
   }
   SECTION("hold: readers are handed the previous message again") {
-    const auto outcome = with("hold");
-    REQUIRE(outcome.error.empty());
-    const auto& published = outcome.scalars.at("slow.count");
-    bool repeated = false;
-    for (std::size_t k = 1; k < published.size(); ++k)
-      repeated |= published[k].value == published[k - 1].value;
-    CHECK(repeated);
+    check_previous_repeated(run_with_policy(graph, "hold"));
   }
   SECTION("stop: the graph stops safely") {
-    const auto outcome = with("stop");
+    const auto outcome = run_with_policy(graph, "stop");
     REQUIRE(outcome.error.empty());
     CHECK(outcome.reason == StopReason::kDeadlineMiss);
     CHECK(outcome.scheduler->instants() < 50);
+  }
+}
+
+// The same policies for a synchronous node (deadline 0), whose deadline is the end of its own
+// instant: a job that spins 4 ms in a 1 ms instant missed it, and `skip` means its readers see
+// no new message from it, as docs/scheduler.md says.
+TEST_CASE("a synchronous node's late result follows its miss policy too") {
+  const std::string graph = R"(
+scheduler: {mode: realtime, base_rate_hz: 1000, duration_s: 0.2, threads: 1}
+nodes:
+  - {name: slow, plugin: counter_source, rate_hz: 100, deadline_s: 0, on_miss: %s,
+     params: {busy_us: 4000, busy_every: 2}}
+)";
+  SECTION("skip") {
+    const auto outcome = run_with_policy(graph, "skip");
+    REQUIRE(outcome.scalars.count("slow.count") == 1);  // the jobs that did not spin published
+    check_late_results_discarded(outcome);
+  }
+  SECTION("hold") {
+    check_previous_repeated(run_with_policy(graph, "hold"));
+  }
+  SECTION("stop") {
+    const auto outcome = run_with_policy(graph, "stop");
+    REQUIRE(outcome.error.empty());
+    CHECK(outcome.reason == StopReason::kDeadlineMiss);
   }
 }

@@ -109,8 +109,12 @@ TEST_CASE("a broken calibration names the file, the line and the cause") {
              Catch::Contains("must be in [1, 16384]"));
   CHECK_THAT(load_error("image_width: [\n"), Catch::Contains("omniflow-test-calibration.yaml:"));
   CHECK_THROWS_WITH(omniflow::drivers::load_camera_calibration("/nonexistent/cam.yaml"),
-                    Catch::Contains("/nonexistent/cam.yaml: cannot open the camera calibration "
-                                    "file (no such file)"));
+                    Catch::Contains("/nonexistent/cam.yaml: no such camera calibration file"));
+  // Text after the end of the document (where yaml-cpp's LoadAll would loop) is an error, not
+  // ignored.
+  CHECK_THAT(
+      load_error("  image_width: 640\n , image_height: 480\n"),
+      Catch::Contains(":2:2: the camera calibration file holds more than one YAML document"));
   CHECK_THROWS_WITH(omniflow::drivers::load_camera_calibration(fs::temp_directory_path()),
                     Catch::Contains("is a directory"));
 }

@@ -16,6 +16,7 @@ namespace {
 
 constexpr int kExitOk = 0;
 constexpr int kExitFailed = 1;
+constexpr int kExitNotALog = 2;  ///< Like eval-traj's input that is not a trajectory.
 constexpr int kExitLogIncomplete = 5;
 
 void print_problems(const std::string& file, const mcap::Contents& contents) {
@@ -63,7 +64,7 @@ int log_info(const std::string& file) {
     contents = mcap::read(file);
   } catch (const std::runtime_error& e) {
     fmt::print(stderr, "error: {}\n", e.what());
-    return kExitFailed;
+    return kExitNotALog;
   }
   print_problems(file, contents);
   std::map<std::uint16_t, std::pair<std::uint64_t, std::uint64_t>> per_channel;  // count, bytes
@@ -89,8 +90,16 @@ int log_info(const std::string& file) {
                static_cast<double>(contents.chunk_bytes_uncompressed) /
                    static_cast<double>(contents.chunk_bytes_stored));
   }
-  fmt::print("state:     {}\n",
-             contents.complete ? "complete" : "INCOMPLETE: recovered what was readable");
+  fmt::print("state:     {}{}\n",
+             contents.complete ? "complete" : "INCOMPLETE: recovered what was readable",
+             contents.indexed ? "" : " (read without the summary's index)");
+  for (const auto& gap : contents.gaps) {
+    const std::string to = gap.to_ns == UINT64_MAX
+                               ? std::string("the end")
+                               : fmt::format("{:.6f} s", static_cast<double>(gap.to_ns) * 1e-9);
+    fmt::print("gap:       messages lost from {:.6f} s to {}\n",
+               static_cast<double>(gap.from_ns) * 1e-9, to);
+  }
   fmt::print("messages:  {}\n", contents.messages.size());
   if (!contents.messages.empty()) {
     fmt::print("duration:  {:.3f} s of logical time ({:.3f} .. {:.3f} s)\n", duration,
@@ -117,7 +126,7 @@ int log_export(const std::string& file, const std::string& channel_name, bool tu
     return export_channel(file, channel_name, tum, output);
   } catch (const std::runtime_error& e) {
     fmt::print(stderr, "error: {}\n", e.what());
-    return kExitFailed;
+    return kExitNotALog;
   }
 }
 
@@ -134,14 +143,14 @@ int export_channel(const std::string& file, const std::string& channel_name, boo
   }
   if (channel == nullptr) {
     fmt::print(stderr, "error: {}: no channel '{}' (the log has: {})\n", file, channel_name, known);
-    return kExitFailed;
+    return kExitNotALog;
   }
   const MessageTypeInfo& type = channel_type(file, *channel);
   const bool planar = type.name == PlanarPose::kTypeName;
   if (tum && !planar && type.name != Pose3::kTypeName) {
     fmt::print(stderr, "error: --tum needs a pose channel; '{}' holds {}\n", channel_name,
                type.name);
-    return kExitFailed;
+    return kExitNotALog;
   }
   std::ofstream file_out;
   if (!output.empty()) {
@@ -163,7 +172,7 @@ int export_channel(const std::string& file, const std::string& channel_name, boo
     } catch (const std::runtime_error& e) {
       fmt::print(stderr, "error: {}: message {} of '{}' does not decode: {}\n", file, rows,
                  channel_name, e.what());
-      return kExitFailed;
+      return kExitLogIncomplete;
     }
     const std::vector<cdr::Leaf> leaves = type.flatten(message, false);
     const double t = static_cast<double>(m.log_time_ns) * 1e-9;
@@ -206,35 +215,52 @@ int log_repair(const std::string& input, const std::string& output) {
     const mcap::Contents contents = mcap::read(input);
     print_problems(input, contents);
     mcap::Writer writer(output, {});
-    for (const auto& [name, values] : contents.metadata)
+    for (auto [name, values] : contents.metadata) {
+      // What was lost is restated as the repaired file's gaps, which include the drops.
+      if (name == mcap::kRepairMetadata) continue;
+      if (name == "omniflow.recorder") {
+        values.erase("first_drop_ns");
+        values.erase("dropped_messages");
+      }
       writer.add_metadata(name, values);
-    std::map<std::uint16_t, std::uint16_t> schema_ids, channel_ids;
-    for (const auto& [id, schema] : contents.schemas)
-      schema_ids[id] = writer.add_schema(schema.name, schema.encoding, schema.data);
-    for (const auto& [id, channel] : contents.channels) {
-      channel_ids[id] = writer.add_channel(schema_ids[channel.schema_id], channel.topic,
-                                           channel.message_encoding, channel.metadata);
     }
-    std::uint64_t kept = 0;
-    for (const auto& m : contents.messages) {
-      // Only what is whole: a replay of the repaired file must not meet a gap.
-      if (m.log_time_ns >= contents.whole_until_ns) continue;
+    if (!contents.gaps.empty())
+      writer.add_metadata(std::string(mcap::kRepairMetadata),
+                          {{"gaps_ns", mcap::format_gaps(contents.gaps)}, {"source", input}});
+    auto channel_ids = mcap::copy_channels(contents, writer);
+    // Every recovered message is kept, after a gap too; the file's repair metadata marks the
+    // gaps, so a replay of it still stops before the first one.
+    for (const auto& m : contents.messages)
       writer.write_message(channel_ids[m.channel_id], m.sequence, m.log_time_ns, m.publish_time_ns,
                            m.data);
-      ++kept;
-    }
     writer.close();
     if (!writer.ok()) {
       fmt::print(stderr, "error: {}\n", writer.error());
       return kExitFailed;
     }
-    fmt::print("repaired: {} of {} recovered messages written to {} ({})\n", kept,
-               contents.messages.size(), output,
-               contents.complete ? "the input was already complete" : "a complete file");
+    if (contents.complete && contents.gaps.empty()) {
+      fmt::print("repaired: the input was already complete; {} messages copied to {}\n",
+                 contents.messages.size(), output);
+      return kExitOk;
+    }
+    fmt::print("repaired: {} messages from {} whole chunks written to {}, a complete file\n",
+               contents.messages.size(), contents.chunks, output);
+    for (const auto& gap : contents.gaps) {
+      if (gap.to_ns == UINT64_MAX) {
+        fmt::print("  lost: from {:.6f} s to the end\n", static_cast<double>(gap.from_ns) * 1e-9);
+      } else {
+        fmt::print("  lost: from {:.6f} s to {:.6f} s\n", static_cast<double>(gap.from_ns) * 1e-9,
+                   static_cast<double>(gap.to_ns) * 1e-9);
+      }
+    }
+    if (contents.whole_until_ns != UINT64_MAX) {
+      fmt::print("  a replay of it stops before {:.6f} s, the first instant that may be partial\n",
+                 static_cast<double>(contents.whole_until_ns) * 1e-9);
+    }
     return kExitOk;
   } catch (const std::runtime_error& e) {
     fmt::print(stderr, "error: {}\n", e.what());
-    return kExitFailed;
+    return kExitNotALog;
   }
 }
 

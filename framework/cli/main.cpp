@@ -321,6 +321,7 @@ struct RecordOptions {
   std::string file;
   std::vector<std::string> channels;
   std::string compression = "zstd";
+  std::size_t ring_mib = 64;
 };
 
 int command_run(const std::string& file, const std::vector<std::string>& overrides, bool quiet,
@@ -342,6 +343,7 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
       options.file = record.file;
       options.channels = record.channels;
       options.compression = mcap::parse_compression(record.compression);
+      options.ring_bytes = record.ring_mib << 20;
       std::string joined;
       for (const auto& o : overrides)
         joined += (joined.empty() ? "" : "\n") + o;
@@ -395,18 +397,30 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
   bool record_failed = false;
   if (recorder) {
     recorder->finish();
-    fmt::print(stderr, "[omniflow] recorded {} messages to {} ({:.2f} MiB)\n", recorder->recorded(),
+    // What reached the file, not what was handed to the recorder: on a full disk they differ.
+    fmt::print(stderr, "[omniflow] recorded {} messages to {} ({:.2f} MiB)\n", recorder->written(),
                record.file, static_cast<double>(recorder->bytes_written()) / (1 << 20));
-    if (recorder->dropped() > 0) {
+    if (recorder->oversize() > 0) {
+      record_failed = true;
+      fmt::print(stderr,
+                 "error: the recorder dropped {} messages larger than its ring buffer: '{}' "
+                 "needs {:.1f} MiB, the ring holds {} MiB; record with --record-ring-mib {} or "
+                 "more, or leave the channel out (--record-channel)\n",
+                 recorder->oversize(), recorder->oversize_channel(),
+                 static_cast<double>(recorder->oversize_bytes()) / (1 << 20),
+                 recorder->ring_bytes() >> 20, (recorder->oversize_bytes() >> 20) * 2 + 1);
+    }
+    if (recorder->dropped() > recorder->oversize()) {
       record_failed = true;
       fmt::print(stderr,
                  "error: the recorder dropped {} messages: its ring buffer was full (the disk "
                  "is slower than the graph)\n",
-                 recorder->dropped());
+                 recorder->dropped() - recorder->oversize());
     }
     if (!recorder->error().empty()) {
       record_failed = true;
-      fmt::print(stderr, "error: recording incomplete: {}\n", recorder->error());
+      fmt::print(stderr, "error: recording incomplete: {} ({} of {} messages reached the file)\n",
+                 recorder->error(), recorder->written(), recorder->recorded());
     }
   }
   if (reason == StopReason::kNodeFailure || reason == StopReason::kDeadlineMiss || any_failed ||
@@ -423,7 +437,7 @@ int command_replay(const std::string& log_file, std::string graph_file,
     log = std::make_shared<mcap::Contents>(mcap::read(log_file));
   } catch (const std::runtime_error& e) {
     fmt::print(stderr, "error: {}\n", e.what());
-    return kExitRunFailed;
+    return kExitUsage;  // not a log at all, as for the log commands
   }
   for (const auto& problem : log->problems)
     fmt::print(stderr, "WARNING: {}: {}\n", log_file, problem);
@@ -461,6 +475,13 @@ int command_replay(const std::string& log_file, std::string graph_file,
     result = replay.run(&g_stop_requested);
   } catch (const std::exception& e) {
     fmt::print(stderr, "error: replay of {}: {}\n", log_file, e.what());
+    return kExitRunFailed;
+  }
+  if (!result.failures.empty() || result.reason == StopReason::kNodeFailure) {
+    for (const auto& failure : result.failures)
+      fmt::print(stderr, "error: replay of {}: {}\n", log_file, failure);
+    fmt::print(stderr, "error: replay of {} stopped at {:.3f} s of logical time\n", log_file,
+               static_cast<double>(result.logical_ns) * 1e-9);
     return kExitRunFailed;
   }
   const double logical = static_cast<double>(result.logical_ns) * 1e-9;
@@ -508,10 +529,10 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.footer(
       "Exit codes: 0 success (including a clean stop on Ctrl-C/SIGTERM), 1 the run failed "
-      "(a node failed, or a deadline-miss policy stopped it), 2 usage error, 3 the graph is "
-      "invalid, 4 internal error, 5 the log is incomplete or damaged (what was readable is "
-      "shown), 6 replay --verify found a difference. eval-traj: 1 the ATE is above --max-ate, 2 an "
-      "input file is not a trajectory.");
+      "(a node failed, or a deadline-miss policy stopped it), 2 usage error (or an input that is "
+      "not an MCAP log), 3 the graph is invalid, 4 internal error, 5 the log is incomplete or "
+      "damaged (what was readable is shown), 6 replay --verify found a difference. eval-traj: 1 "
+      "the ATE is above --max-ate, 2 an input file is not a trajectory. See docs/cli.md.");
 
   std::string graph_file;
   std::vector<std::string> sets;
@@ -539,6 +560,9 @@ int main(int argc, char** argv) {
   run->add_option("--record-compression", record.compression,
                   "Chunk compression: zstd (default) or none")
       ->check(CLI::IsMember({"zstd", "none"}));
+  run->add_option("--record-ring-mib", record.ring_mib,
+                  "Recorder ring buffer in MiB (default 64); must hold the largest message")
+      ->check(CLI::Range(1, 65536));
 
   auto* log = app.add_subcommand("log", "Inspect and export MCAP recordings");
   log->require_subcommand(1);

@@ -1,4 +1,5 @@
 #include "omniflow/graph.hpp"
+#include "omniflow/yaml_text.hpp"
 
 #include <sched.h>
 #include <unistd.h>
@@ -11,6 +12,7 @@
 #include <sstream>
 
 #include <fmt/format.h>
+#include <yaml-cpp/depthguard.h>
 
 namespace omniflow {
 
@@ -53,7 +55,6 @@ namespace {
 constexpr int kFormatVersion = 1;
 /// The longest logical run: int64 nanoseconds hold 292 years; 1e9 s leaves room for any base rate.
 constexpr double kMaxDurationS = 1e9;
-
 class Parser final {
  public:
   Parser(std::filesystem::path file, Diagnostics& diagnostics)
@@ -135,23 +136,39 @@ class Parser final {
   /// One YAML document, or an error naming where the second one starts.
   std::optional<YAML::Node> load_single_document(const std::string& text, const std::string& file,
                                                  const char* what) {
-    std::vector<YAML::Node> documents;
+    if (const auto problem = yaml_text_problem(text, what)) {
+      diagnostics_.error({file, problem->line, problem->column}, problem->message);
+      return std::nullopt;
+    }
+    YamlDocument document;
     try {
-      documents = YAML::LoadAll(text);
+      document = load_one_yaml_document(text);
+    } catch (const YAML::DeepRecursion& e) {
+      diagnostics_.error({file, e.mark.line + 1, e.mark.column + 1},
+                         fmt::format("invalid YAML: nested {} levels deep, more than the parser "
+                                     "allows",
+                                     e.depth()));
+      return std::nullopt;
     } catch (const YAML::ParserException& e) {
       diagnostics_.error({file, e.mark.line + 1, e.mark.column + 1},
                          fmt::format("invalid YAML: {}", e.msg));
       return std::nullopt;
     }
-    if (documents.size() > 1) {
-      const YAML::Mark second = documents[1].Mark();
-      diagnostics_.error({file, second.line >= 0 ? second.line + 1 : 1, 1},
-                         fmt::format("{} holds {} YAML documents; it must be one (the next "
-                                     "document starts here, after a '---')",
-                                     what, documents.size()));
+    if (document.next_document) {
+      const YAML::Mark second = *document.next_document;
+      diagnostics_.error({file, second.line >= 0 ? second.line + 1 : 1,
+                          second.column >= 0 ? second.column + 1 : 1},
+                         fmt::format("{} holds more than one YAML document; it must be one (the "
+                                     "next starts here: after a '---', or with text that follows "
+                                     "the end of the first)",
+                                     what));
       return std::nullopt;
     }
-    YAML::Node root = documents.empty() ? YAML::Node() : documents[0];
+    YAML::Node root = document.root;
+    if (const auto problem = yaml_expansion_problem(root, what)) {
+      diagnostics_.error({file, 1, 1}, *problem);
+      return std::nullopt;
+    }
     report_duplicate_keys(root, file);
     return root;
   }
@@ -640,6 +657,9 @@ std::optional<ParamValue> convert_param(const ParamDecl& decl, const YAML::Node&
 std::optional<std::int64_t> to_ticks(double seconds, double base_rate_hz) {
   const double ticks = seconds * base_rate_hz;
   const double rounded = std::round(ticks);
+  // Past 2^62 ticks the count no longer fits the int64 schedule arithmetic (callers refuse
+  // such times with their own message first; this keeps the conversion defined regardless).
+  if (!std::isfinite(rounded) || std::abs(rounded) > 0x1p62) return std::nullopt;
   if (std::abs(ticks - rounded) > 1e-9 * std::max(1.0, std::abs(ticks))) return std::nullopt;
   return static_cast<std::int64_t>(rounded);
 }
@@ -679,13 +699,6 @@ std::optional<GraphSpec> parse_graph_file(const std::filesystem::path& file,
   std::stringstream buffer;
   buffer << in.rdbuf();
   const std::string text = buffer.str();
-  if (const auto nul = text.find('\0'); nul != std::string::npos) {
-    const int line = 1 + static_cast<int>(std::count(
-                             text.begin(), text.begin() + static_cast<std::ptrdiff_t>(nul), '\n'));
-    diagnostics.error({file.string(), line, 0},
-                      "the file holds a NUL byte: it is binary, not a YAML graph file");
-    return std::nullopt;
-  }
   return parse_graph_text(text, std::filesystem::absolute(file, ec), diagnostics);
 }
 
@@ -924,6 +937,11 @@ class Resolver final {
       if (!(rate > 0.0)) {
         diagnostics_.error(spec.rate_location,
                            fmt::format("rate_hz of node '{}' must be greater than 0", spec.name));
+      } else if (1.0 / rate > kMaxDurationS) {
+        diagnostics_.error(spec.rate_location,
+                           fmt::format("rate_hz {} of node '{}' is less than once in the longest "
+                                       "run ({:g} s)",
+                                       format_number(rate), spec.name, kMaxDurationS));
       } else if (auto ticks = to_ticks(1.0 / rate, base_rate); !ticks || *ticks < 1) {
         diagnostics_.error(
             spec.rate_location,
@@ -949,6 +967,13 @@ class Resolver final {
     }
     out.deadline_ticks = out.period_ticks > 0 ? out.period_ticks : 1;
     if (!spec.deadline_s) return;
+    if (*spec.deadline_s > kMaxDurationS) {
+      diagnostics_.error(spec.deadline_location,
+                         fmt::format("deadline_s {} of node '{}' is longer than the longest run "
+                                     "({:g} s)",
+                                     format_number(*spec.deadline_s), spec.name, kMaxDurationS));
+      return;
+    }
     const auto ticks = to_ticks(*spec.deadline_s, base_rate);
     if (!ticks || *ticks < 0) {
       diagnostics_.error(

@@ -9,6 +9,7 @@
 #include <charconv>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -215,6 +216,7 @@ void Writer::write_message(std::uint16_t channel_id, std::uint32_t sequence,
   first_time_ = std::min(first_time_, log_time_ns);
   last_time_ = std::max(last_time_, log_time_ns);
   ++message_count_;
+  ++chunk_message_count_;
   ++channel_counts_[channel_id];
   chunk_messages_[channel_id].emplace_back(log_time_ns, chunk_.size());
   Bytes head;
@@ -255,6 +257,8 @@ void Writer::flush() {
   body.raw(stored);
   const std::uint64_t at = offset_;
   write_record(kChunk, body.out);
+  if (ok()) messages_written_ += chunk_message_count_;
+  chunk_message_count_ = 0;
   ChunkIndex index{chunk_start_, chunk_end_, at, offset_ - at, stored.size(), chunk_.size(), {}, 0};
   // Message Index records, one per channel, right after their chunk: indexed readers need them.
   const std::uint64_t indexes_start = offset_;
@@ -365,11 +369,48 @@ void Writer::close() {
 
 namespace {
 
-void parse_records(std::span<const std::uint8_t> records, std::uint64_t base, bool in_chunk,
-                   Contents& out, bool& data_end);
+constexpr std::uint64_t kRecordHead = 1 + 8;         // opcode, then a uint64 body length
+constexpr std::uint64_t kFooterRecord = 1 + 8 + 20;  // summary start, offset start, CRC
+constexpr std::uint64_t kDataEndRecord = 1 + 8 + 4;
 
-void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uint64_t at,
-               bool in_chunk, Contents& out, bool& data_end, std::span<const std::uint8_t> file) {
+/// Opcodes a data section may hold: the spec's (0x01-0x0F) and private ones (0x80 and up).
+/// 0x00 and the reserved 0x10-0x7F never occur in a sound file, so they mark damage.
+bool known_opcode(std::uint8_t opcode) {
+  return (opcode >= kHeader && opcode <= kDataEnd) || opcode >= 0x80;
+}
+
+std::uint64_t read_u64(std::span<const std::uint8_t> file, std::uint64_t at) {
+  Cursor c{file, static_cast<std::size_t>(at)};
+  return c.get<std::uint64_t>();
+}
+
+/// A chunk's fixed fields. `consistent` when they add up exactly to the record's length: a
+/// record length or size field that a damaged byte changed never does.
+struct ChunkHeader {
+  std::uint64_t start_time = 0, end_time = 0, uncompressed_size = 0;
+  std::uint32_t crc = 0;
+  std::string compression;
+  std::span<const std::uint8_t> stored;
+  bool consistent = false;
+};
+
+ChunkHeader parse_chunk_header(std::span<const std::uint8_t> body) {
+  Cursor c{body};
+  ChunkHeader h;
+  h.start_time = c.get<std::uint64_t>();
+  h.end_time = c.get<std::uint64_t>();
+  h.uncompressed_size = c.get<std::uint64_t>();
+  h.crc = c.get<std::uint32_t>();
+  h.compression = c.string();
+  h.stored = c.take(c.get<std::uint64_t>());
+  h.consistent = c.ok && c.at == body.size() && h.start_time <= h.end_time;
+  return h;
+}
+
+void parse_records(std::span<const std::uint8_t> records, Contents& out);
+
+/// The records other than chunks and Data End, which the walk handles itself.
+void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, Contents& out) {
   Cursor c{body};
   switch (opcode) {
     case kSchema: {
@@ -409,98 +450,406 @@ void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, std::uin
       out.messages.push_back(std::move(m));
       break;
     }
-    case kChunk: {
-      if (in_chunk) break;
-      const auto start_time = c.get<std::uint64_t>();
-      c.get<std::uint64_t>();
-      const auto uncompressed_size = c.get<std::uint64_t>();
-      const auto expected_crc = c.get<std::uint32_t>();
-      const std::string compression = c.string();
-      const auto stored = c.take(c.get<std::uint64_t>());
-      if (!c.ok) {
-        out.problems.push_back(fmt::format("chunk at byte {} is malformed: skipped", at));
-        out.whole_until_ns = std::min(out.whole_until_ns, start_time);
-        break;
-      }
-      if (!compression.empty() && compression != "zstd") {
-        out.problems.push_back(
-            fmt::format("chunk at byte {} is compressed with '{}', which this reader does not "
-                        "support (only zstd): skipped",
-                        at, compression));
-        out.whole_until_ns = std::min(out.whole_until_ns, start_time);
-        break;
-      }
-      std::span<const std::uint8_t> records = stored;
-      std::vector<std::uint8_t> decompressed;
-      if (compression == "zstd") {
-        // The size comes from the file: it must agree with the zstd frame's own header, and
-        // stay under 1 GiB (chunks are about 1 MiB), before anything is allocated for it.
-        const bool plausible =
-            uncompressed_size <= (std::uint64_t{1} << 30) &&
-            ZSTD_getFrameContentSize(stored.data(), stored.size()) == uncompressed_size;
-        std::size_t size = 0;
-        if (plausible) {
-          decompressed.resize(uncompressed_size);
-          size = ZSTD_decompress(decompressed.data(), decompressed.size(), stored.data(),
-                                 stored.size());
-        }
-        if (!plausible || ZSTD_isError(size) != 0U || size != uncompressed_size) {
-          out.problems.push_back(fmt::format(
-              "chunk at byte {} does not decompress (damaged): its messages are skipped", at));
-          out.whole_until_ns = std::min(out.whole_until_ns, start_time);
-          break;
-        }
-        records = decompressed;
-      }
-      out.compression = out.chunks == 0 || out.compression == compression ? compression : "mixed";
-      if (records.size() != uncompressed_size ||
-          (expected_crc != 0 && crc32(records) != expected_crc)) {
-        out.problems.push_back(
-            fmt::format("chunk at byte {} fails its CRC (damaged): its messages are skipped", at));
-        out.whole_until_ns = std::min(out.whole_until_ns, start_time);
-        break;
-      }
-      ++out.chunks;
-      out.chunk_bytes_stored += stored.size();
-      out.chunk_bytes_uncompressed += records.size();
-      parse_records(records, 0, true, out, data_end);
-      break;
-    }
-    case kDataEnd: {
-      data_end = true;
-      const auto expected = c.get<std::uint32_t>();
-      if (expected != 0 && crc32(file.subspan(0, at)) != expected) {
-        out.problems.push_back("the data section fails its CRC");
-      }
-      break;
-    }
     default:
       break;  // records we do not use (and future ones) are skipped, as the spec asks
   }
 }
 
-void parse_records(std::span<const std::uint8_t> records, std::uint64_t base, bool in_chunk,
-                   Contents& out, bool& data_end) {
+void parse_records(std::span<const std::uint8_t> records, Contents& out) {
   Cursor c{records};
-  while (!data_end && c.at < records.size()) {
-    const std::uint64_t at = base + c.at;
+  while (c.at < records.size()) {
     const auto opcode = c.get<std::uint8_t>();
     const auto length = c.get<std::uint64_t>();
     const auto body = c.take(length);
     if (!c.ok) {
-      out.problems.push_back(
-          in_chunk ? "a chunk ends inside a record"
-                   : fmt::format("the file ends inside a record at byte {} (cut short, as by a "
-                                 "crash): everything before it was recovered",
-                                 at));
+      // The chunk's CRC held, so it was written this way: a bug in its writer, not damage.
+      out.problems.push_back("a chunk ends inside a record (its writer is at fault)");
       return;
     }
-    parse_one(opcode, body, at, in_chunk, out, data_end,
-              in_chunk ? std::span<const std::uint8_t>{} : records);
+    if (opcode != kChunk) parse_one(opcode, body, out);
   }
 }
 
+/// Walks a file's data section, guided by its summary when the summary is intact, and
+/// resynchronises after damage on the next chunk that is whole, so one bad byte costs one chunk.
+class LogReader final {
+ public:
+  LogReader(std::span<const std::uint8_t> file, Contents& out)
+      : file_(file), out_(out), data_limit_(file.size()) {}
+
+  void read() {
+    read_summary();
+    walk();
+    finish();
+  }
+
+ private:
+  /// Footer and summary: checked by the summary CRC, then used as the index of chunk offsets.
+  void read_summary() {
+    const std::uint64_t size = file_.size();
+    tail_magic_ = size >= 2 * sizeof kMagic + kFooterRecord &&
+                  std::equal(std::begin(kMagic), std::end(kMagic), file_.end() - sizeof kMagic);
+    if (!tail_magic_) return;
+    const std::uint64_t footer_at = size - sizeof kMagic - kFooterRecord;
+    if (file_[footer_at] != kFooter || read_u64(file_, footer_at + 1) != 20) {
+      footer_problem_ = fmt::format("the footer at byte {} is damaged", footer_at);
+      return;
+    }
+    const std::uint64_t summary_start = read_u64(file_, footer_at + 9);
+    const std::uint64_t summary_offsets = read_u64(file_, footer_at + 17);
+    Cursor crc_field{file_, static_cast<std::size_t>(footer_at + 25)};
+    const auto summary_crc = crc_field.get<std::uint32_t>();
+    if (summary_start == 0) {
+      data_limit_ = footer_at;  // no summary: the footer follows the data section
+      return;
+    }
+    if (summary_start < sizeof kMagic || summary_start > footer_at ||
+        (summary_offsets != 0 &&
+         (summary_offsets < summary_start || summary_offsets > footer_at))) {
+      footer_problem_ =
+          fmt::format("the footer is damaged: it places the summary at byte {} of a {}-byte file",
+                      summary_start, size);
+      return;
+    }
+    // The CRC covers the summary section and the footer up to its own CRC field.
+    const auto covered = file_.subspan(summary_start, footer_at + 25 - summary_start);
+    if (summary_crc != 0 && crc32(covered) != summary_crc) {
+      footer_problem_ = "the summary section fails its CRC (damaged): its index is not used";
+      return;
+    }
+    std::vector<std::uint64_t> chunks;
+    Cursor c{file_.subspan(summary_start, footer_at - summary_start)};
+    while (c.at < c.in.size()) {
+      const auto opcode = c.get<std::uint8_t>();
+      Cursor body{c.take(c.get<std::uint64_t>())};
+      if (!c.ok) {
+        footer_problem_ = "the summary section ends inside a record: its index is not used";
+        return;
+      }
+      if (opcode == kChunkIndex) {
+        body.get<std::uint64_t>();  // start and end time
+        body.get<std::uint64_t>();
+        const auto offset = body.get<std::uint64_t>();
+        if (!body.ok || offset < sizeof kMagic || offset >= summary_start) {
+          footer_problem_ = "the summary indexes a chunk outside the data section: not used";
+          return;
+        }
+        chunks.push_back(offset);
+      } else if (opcode == kStatistics) {
+        summary_messages_ = body.get<std::uint64_t>();
+        if (!body.ok) summary_messages_.reset();
+      }
+    }
+    std::sort(chunks.begin(), chunks.end());
+    indexed_chunks_ = std::move(chunks);
+    indexed_ = true;
+    data_limit_ = summary_start;
+  }
+
+  /// True when a whole, self-consistent chunk record starts at `at`: the resync target.
+  bool chunk_starts_at(std::uint64_t at) const {
+    if (file_[at] != kChunk || at + kRecordHead > data_limit_) return false;
+    const std::uint64_t length = read_u64(file_, at + 1);
+    if (length > data_limit_ - at - kRecordHead) return false;
+    const ChunkHeader h = parse_chunk_header(file_.subspan(at + kRecordHead, length));
+    return h.consistent && (h.compression.empty() || h.compression == "zstd") &&
+           h.uncompressed_size <= (std::uint64_t{1} << 30);
+  }
+
+  bool data_end_starts_at(std::uint64_t at) const {
+    return file_[at] == kDataEnd && at + kDataEndRecord <= data_limit_ &&
+           read_u64(file_, at + 1) == 4 &&
+           (at + kDataEndRecord == data_limit_ || known_opcode(file_[at + kDataEndRecord]));
+  }
+
+  /// The next place at or after `from` where the walk can go on: an indexed chunk when the
+  /// index is intact, else the next byte where a whole chunk (or Data End) begins.
+  std::optional<std::uint64_t> resync(std::uint64_t from) const {
+    if (indexed_) {
+      const auto next = std::lower_bound(indexed_chunks_.begin(), indexed_chunks_.end(), from);
+      if (next != indexed_chunks_.end()) return *next;
+      const std::uint64_t data_end = data_limit_ - kDataEndRecord;
+      if (data_limit_ >= kDataEndRecord && data_end >= from && data_end_starts_at(data_end))
+        return data_end;
+      return std::nullopt;
+    }
+    for (std::uint64_t at = from; at + kRecordHead <= data_limit_; ++at) {
+      if (chunk_starts_at(at) || data_end_starts_at(at)) return at;
+    }
+    return std::nullopt;
+  }
+
+  /// Data was lost from here on: the streams are whole only strictly before the last instant
+  /// read so far (it may continue in what was lost).
+  void open_gap() {
+    if (gap_open_) return;
+    gap_open_ = true;
+    gap_from_ = last_time_;
+    out_.whole_until_ns = std::min(out_.whole_until_ns, last_time_);
+  }
+  void close_gap(std::uint64_t next_time) {
+    if (!gap_open_) return;
+    out_.gaps.push_back({gap_from_, next_time});
+    gap_open_ = false;
+  }
+
+  /// Damage at `at`: say what and where, and go on at the next readable record, if any.
+  std::optional<std::uint64_t> skip_damage(std::uint64_t at, const std::string& cause) {
+    open_gap();
+    const auto next = resync(at + 1);
+    if (next) {
+      out_.problems.push_back(
+          fmt::format("bytes {}..{} are damaged ({}): skipped to the next {} at byte {}", at, *next,
+                      cause, file_[*next] == kChunk ? "chunk" : "Data End record", *next));
+    } else {
+      out_.problems.push_back(
+          fmt::format("the record at byte {} is damaged ({}), and no whole chunk follows it: "
+                      "everything before it was recovered",
+                      at, cause));
+    }
+    return next;
+  }
+
+  /// A chunk whose fields are consistent: its messages, or a problem when it does not
+  /// decompress or fails its CRC (its length is trusted, so the walk goes on after it).
+  void read_chunk(std::uint64_t at, const ChunkHeader& h) {
+    auto skipped = [&](const std::string& why) {
+      out_.problems.push_back(fmt::format("chunk at byte {} {}", at, why));
+      open_gap();
+    };
+    if (!h.compression.empty() && h.compression != "zstd") {
+      skipped(fmt::format(
+          "is compressed with '{}', which this reader does not support (only zstd): skipped",
+          h.compression));
+      return;
+    }
+    std::span<const std::uint8_t> records = h.stored;
+    std::vector<std::uint8_t> decompressed;
+    if (h.compression == "zstd") {
+      // The size comes from the file: it must agree with the zstd frame's own header, and
+      // stay under 1 GiB (chunks are about 1 MiB), before anything is allocated for it.
+      const bool plausible =
+          h.uncompressed_size <= (std::uint64_t{1} << 30) &&
+          ZSTD_getFrameContentSize(h.stored.data(), h.stored.size()) == h.uncompressed_size;
+      std::size_t size = 0;
+      if (plausible) {
+        decompressed.resize(h.uncompressed_size);
+        size = ZSTD_decompress(decompressed.data(), decompressed.size(), h.stored.data(),
+                               h.stored.size());
+      }
+      if (!plausible || ZSTD_isError(size) != 0U || size != h.uncompressed_size) {
+        skipped("does not decompress (damaged): its messages are skipped");
+        return;
+      }
+      records = decompressed;
+    }
+    if (records.size() != h.uncompressed_size || (h.crc != 0 && crc32(records) != h.crc)) {
+      skipped("fails its CRC (damaged): its messages are skipped");
+      return;
+    }
+    out_.compression =
+        out_.chunks == 0 || out_.compression == h.compression ? h.compression : "mixed";
+    ++out_.chunks;
+    out_.chunk_bytes_stored += h.stored.size();
+    out_.chunk_bytes_uncompressed += records.size();
+    const std::size_t first = out_.messages.size();
+    parse_records(records, out_);
+    std::uint64_t earliest = UINT64_MAX;
+    for (std::size_t i = first; i < out_.messages.size(); ++i) {
+      earliest = std::min(earliest, out_.messages[i].log_time_ns);
+      last_time_ = std::max(last_time_, out_.messages[i].log_time_ns);
+    }
+    if (earliest != UINT64_MAX) close_gap(earliest);
+  }
+
+  void walk() {
+    std::uint64_t at = sizeof kMagic;
+    while (!data_end_ && at < data_limit_) {
+      if (at + kRecordHead > data_limit_) {
+        cut_short(at);
+        return;
+      }
+      const std::uint8_t opcode = file_[at];
+      const std::uint64_t length = read_u64(file_, at + 1);
+      const bool fits = length <= data_limit_ - at - kRecordHead;
+      if (!known_opcode(opcode)) {
+        const auto next = skip_damage(at, fmt::format("opcode 0x{:02x} is no MCAP record", opcode));
+        if (!next) return;
+        at = *next;
+        continue;
+      }
+      if (!fits) {
+        if (!indexed_ && !resync(at + 1)) {
+          cut_short(at);
+          return;
+        }
+        const auto next = skip_damage(at, "its length runs past the end of the data");
+        if (!next) return;
+        at = *next;
+        continue;
+      }
+      const std::uint64_t end = at + kRecordHead + length;
+      if (indexed_) {
+        // A record that swallows an indexed chunk has a damaged length.
+        const auto next = std::upper_bound(indexed_chunks_.begin(), indexed_chunks_.end(), at);
+        if (next != indexed_chunks_.end() && *next < end) {
+          open_gap();
+          out_.problems.push_back(fmt::format(
+              "the record at byte {} is damaged (its length runs over the chunk at byte {}): "
+              "skipped to that chunk",
+              at, *next));
+          at = *next;
+          continue;
+        }
+      }
+      const auto body = file_.subspan(at + kRecordHead, length);
+      if (opcode == kChunk) {
+        const ChunkHeader header = parse_chunk_header(body);
+        if (!header.consistent) {
+          const auto next = skip_damage(at, "a chunk whose sizes do not add up");
+          if (!next) return;
+          at = *next;
+          continue;
+        }
+        read_chunk(at, header);
+      } else if (opcode == kDataEnd) {
+        data_end_ = true;
+        Cursor c{body};
+        const auto expected = c.get<std::uint32_t>();
+        if (expected != 0 && crc32(file_.subspan(0, at)) != expected)
+          out_.problems.push_back("the data section fails its CRC");
+      } else {
+        parse_one(opcode, body, out_);
+      }
+      at = end;
+    }
+    if (!data_end_ && out_.problems.empty())
+      out_.problems.push_back(
+          "the file ends without a Data End record (cut short between records)");
+  }
+
+  void cut_short(std::uint64_t at) {
+    out_.problems.push_back(fmt::format(
+        "the file ends inside a record at byte {} (cut short, as by a crash): everything "
+        "before it was recovered",
+        at));
+  }
+
+  void finish() {
+    if (!data_end_) {
+      // Cut short: the last instant may have been split between the last chunk and a lost one.
+      open_gap();
+    }
+    if (gap_open_) out_.gaps.push_back({gap_from_, UINT64_MAX});
+    read_recorder_metadata();
+    read_repair_metadata();
+    if (!footer_problem_.empty()) out_.problems.push_back(footer_problem_);
+    if (data_end_ && !tail_magic_)
+      out_.problems.push_back("the file has no summary or closing magic");
+    if (summary_messages_ && *summary_messages_ != out_.messages.size()) {
+      out_.problems.push_back(fmt::format("the summary counts {} messages; {} were recovered",
+                                          *summary_messages_, out_.messages.size()));
+    }
+    std::sort(out_.gaps.begin(), out_.gaps.end(),
+              [](const Gap& a, const Gap& b) { return a.from_ns < b.from_ns; });
+    out_.indexed = indexed_;
+    out_.complete = data_end_ && tail_magic_ && out_.problems.empty();
+  }
+
+  void read_recorder_metadata() {
+    const auto recorder = out_.metadata.find("omniflow.recorder");
+    if (recorder == out_.metadata.end() || recorder->second.count("first_drop_ns") == 0) return;
+    // The file's own metadata is input like any other: a bad value is a problem, not a throw.
+    const std::string& text = recorder->second.at("first_drop_ns");
+    std::uint64_t first_drop = 0;
+    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), first_drop);
+    if (error != std::errc() || end != text.data() + text.size()) {
+      out_.problems.push_back(fmt::format(
+          "the recorder's metadata 'first_drop_ns' is '{}', not a time in ns: treating the "
+          "whole log as having gaps",
+          text));
+      first_drop = 0;
+    }
+    out_.problems.push_back(fmt::format(
+        "the recorder dropped {} messages from {:.6f} s on (its "
+        "buffer was full): the streams have gaps from there",
+        recorder->second.count("dropped_messages") != 0 ? recorder->second.at("dropped_messages")
+                                                        : "some",
+        static_cast<double>(first_drop) * 1e-9));
+    out_.whole_until_ns = std::min(out_.whole_until_ns, first_drop);
+    out_.gaps.push_back({first_drop, UINT64_MAX});  // drops are scattered from there on
+  }
+
+  /// A repaired file is complete as a file, but says which intervals its source had lost.
+  void read_repair_metadata() {
+    const auto repair = out_.metadata.find(std::string(kRepairMetadata));
+    if (repair == out_.metadata.end()) return;
+    const auto gaps = repair->second.find("gaps_ns");
+    if (gaps == repair->second.end()) return;
+    const auto parsed = parse_gaps(gaps->second);
+    if (!parsed) {
+      out_.problems.push_back(fmt::format(
+          "the repair metadata 'gaps_ns' is '{}', not a list of FROM-TO times in ns: treating "
+          "the whole log as having gaps",
+          gaps->second));
+      out_.whole_until_ns = 0;
+      return;
+    }
+    for (const Gap& gap : *parsed) {
+      out_.gaps.push_back(gap);
+      out_.whole_until_ns = std::min(out_.whole_until_ns, gap.from_ns);
+    }
+  }
+
+  std::span<const std::uint8_t> file_;
+  Contents& out_;
+  std::uint64_t data_limit_;  ///< The summary's start when the index is used, else the file end.
+  bool tail_magic_ = false;
+  std::string footer_problem_;
+  bool indexed_ = false;
+  std::vector<std::uint64_t> indexed_chunks_;  ///< Sorted chunk offsets from the summary.
+  std::optional<std::uint64_t> summary_messages_;
+  bool data_end_ = false;
+  std::uint64_t last_time_ = 0;  ///< The latest log time read so far.
+  bool gap_open_ = false;
+  std::uint64_t gap_from_ = 0;
+};
+
 }  // namespace
+
+std::string format_gaps(const std::vector<Gap>& gaps) {
+  std::string text;
+  for (const Gap& gap : gaps) {
+    if (!text.empty()) text += ',';
+    text += gap.to_ns == UINT64_MAX ? fmt::format("{}-", gap.from_ns)
+                                    : fmt::format("{}-{}", gap.from_ns, gap.to_ns);
+  }
+  return text;
+}
+
+std::optional<std::vector<Gap>> parse_gaps(std::string_view text) {
+  std::vector<Gap> gaps;
+  while (!text.empty()) {
+    const auto comma = text.find(',');
+    const std::string_view item = text.substr(0, comma);
+    text = comma == std::string_view::npos ? std::string_view{} : text.substr(comma + 1);
+    if (comma != std::string_view::npos && text.empty()) return std::nullopt;  // "A-B,"
+    const auto dash = item.find('-');
+    if (dash == std::string_view::npos) return std::nullopt;
+    Gap gap;
+    auto number = [](std::string_view digits, std::uint64_t& value) {
+      const auto [end, error] =
+          std::from_chars(digits.data(), digits.data() + digits.size(), value);
+      return error == std::errc() && end == digits.data() + digits.size();
+    };
+    if (!number(item.substr(0, dash), gap.from_ns)) return std::nullopt;
+    const std::string_view to = item.substr(dash + 1);
+    if (!to.empty() && !number(to, gap.to_ns)) return std::nullopt;
+    if (gap.to_ns < gap.from_ns) return std::nullopt;
+    gaps.push_back(gap);
+  }
+  return gaps;
+}
 
 Contents read(const std::filesystem::path& file) {
   std::error_code ec;
@@ -515,72 +864,36 @@ Contents read(const std::filesystem::path& file) {
   }
   std::ifstream stream(file, std::ios::binary);
   if (!stream) {
-    throw std::runtime_error(fmt::format("{}: cannot open (permission denied?)", file.string()));
+    throw std::runtime_error(
+        fmt::format("{}: cannot open: {}", file.string(), std::strerror(errno)));
   }
   std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(stream)),
                                   std::istreambuf_iterator<char>());
-  Contents out;
-  out.file_bytes = bytes.size();
+  return read_bytes(bytes, file.string());
+}
+
+Contents read_bytes(std::span<const std::uint8_t> bytes, const std::string& name) {
   if (bytes.size() < sizeof kMagic ||
       !std::equal(std::begin(kMagic), std::end(kMagic), bytes.begin())) {
     throw std::runtime_error(
-        fmt::format("{}: not an MCAP file (no MCAP magic at the start)", file.string()));
+        fmt::format("{}: not an MCAP file ({})", name,
+                    bytes.empty() ? "it is empty" : "no MCAP magic at the start"));
   }
-  bool data_end = false;
-  const std::span<const std::uint8_t> all(bytes);
-  // Records are parsed with offsets from the file's start, so CRC ranges are file ranges.
-  Cursor c{all, sizeof kMagic};
-  while (!data_end && c.at < all.size()) {
-    const std::uint64_t at = c.at;
-    const auto opcode = c.get<std::uint8_t>();
-    const auto length = c.get<std::uint64_t>();
-    const auto body = c.take(length);
-    if (!c.ok) {
-      out.problems.push_back(fmt::format(
-          "the file ends inside a record at byte {} (cut short, as by a crash): everything "
-          "before it was recovered",
-          at));
-      break;
-    }
-    parse_one(opcode, body, at, false, out, data_end, all);
-  }
-  if (!data_end && out.problems.empty()) {
-    out.problems.push_back("the file ends without a Data End record (cut short between records)");
-  }
-  if (const auto recorder = out.metadata.find("omniflow.recorder");
-      recorder != out.metadata.end() && recorder->second.count("first_drop_ns") != 0) {
-    // The file's own metadata is input like any other: a bad value is a problem, not a throw.
-    const std::string& text = recorder->second.at("first_drop_ns");
-    std::uint64_t first_drop = 0;
-    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), first_drop);
-    if (error != std::errc() || end != text.data() + text.size()) {
-      out.problems.push_back(fmt::format(
-          "the recorder's metadata 'first_drop_ns' is '{}', not a time in ns: treating the "
-          "whole log as having gaps",
-          text));
-      first_drop = 0;
-    }
-    out.problems.push_back(fmt::format(
-        "the recorder dropped {} messages from {:.6f} s on (its "
-        "buffer was full): the streams have gaps from there",
-        recorder->second.count("dropped_messages") != 0 ? recorder->second.at("dropped_messages")
-                                                        : "some",
-        static_cast<double>(first_drop) * 1e-9));
-    out.whole_until_ns = std::min(out.whole_until_ns, first_drop);
-  }
-  if (!data_end) {
-    // Cut short: the last instant may have been split between the last chunk and a lost one.
-    std::uint64_t last = 0;
-    for (const auto& m : out.messages)
-      last = std::max(last, m.log_time_ns);
-    out.whole_until_ns = std::min(out.whole_until_ns, last);
-  }
-  const bool tail_ok =
-      bytes.size() >= 2 * sizeof kMagic &&
-      std::equal(std::begin(kMagic), std::end(kMagic), bytes.end() - sizeof kMagic);
-  if (data_end && !tail_ok) out.problems.push_back("the file has no summary or closing magic");
-  out.complete = data_end && tail_ok && out.problems.empty();
+  Contents out;
+  out.file_bytes = bytes.size();
+  LogReader(bytes, out).read();
   return out;
+}
+
+std::map<std::uint16_t, std::uint16_t> copy_channels(const Contents& from, Writer& to) {
+  std::map<std::uint16_t, std::uint16_t> schemas, channels;
+  for (const auto& [id, schema] : from.schemas)
+    schemas[id] = to.add_schema(schema.name, schema.encoding, schema.data);
+  for (const auto& [id, channel] : from.channels) {
+    channels[id] = to.add_channel(schemas[channel.schema_id], channel.topic,
+                                  channel.message_encoding, channel.metadata);
+  }
+  return channels;
 }
 
 Writer::Compression parse_compression(const std::string& name) {

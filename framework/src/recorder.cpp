@@ -91,34 +91,53 @@ void Recorder::on_publish(int channel, std::int64_t time_ns, const void* message
   const std::size_t payload = type.serialized_size(message);
   const std::size_t need = sizeof(Entry) + padded(payload);
   const std::size_t capacity = ring_.size();
-  const std::size_t head = head_.load(std::memory_order_relaxed);
-  std::size_t position = head % capacity;
-  std::size_t skip = 0;
-  if (position + need > capacity) skip = capacity - position;  // no room before the end: wrap
-  auto room = [&] {
-    return need + skip + sizeof(Entry) <= capacity - (head - tail_.load(std::memory_order_acquire));
-  };
-  if (need + skip + sizeof(Entry) > capacity) {
-    // Larger than the whole ring: it can never fit.
+  auto drop = [&] {
     if (first_drop_ns_ < 0) first_drop_ns_ = time_ns;
     dropped_.fetch_add(1, std::memory_order_relaxed);
+  };
+  if (need + sizeof(Entry) > capacity) {
+    // Larger than the whole ring: it can never fit, however fast the disk. Named for the
+    // report (once: the string is built on the first such message only).
+    if (oversize_++ == 0) {
+      oversize_channel_ = graph_.channel_name(channel);
+      oversize_bytes_ = need;
+    }
+    drop();
     return;
   }
-  if (!room()) {
-    if (!wait_when_full_ || !thread_.joinable()) {
-      if (first_drop_ns_ < 0) first_drop_ns_ = time_ns;
-      dropped_.fetch_add(1, std::memory_order_relaxed);
+  // Waits (simulated runs) or tells at once (realtime) whether `bytes` more fit in the ring.
+  const bool may_wait = wait_when_full_ && thread_.joinable();
+  auto make_room = [&](std::size_t head, std::size_t bytes) {
+    auto fits = [&] {
+      return bytes + sizeof(Entry) <= capacity - (head - tail_.load(std::memory_order_acquire));
+    };
+    if (fits()) return true;
+    if (!may_wait) return false;
+    while (!fits())
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    return true;
+  };
+  std::size_t head = head_.load(std::memory_order_relaxed);
+  std::size_t position = head % capacity;
+  if (position + need > capacity) {
+    // No room before the ring's end: publish the wrap on its own first, so that a message
+    // which fits the ring always fits it once the reader has caught up.
+    const std::size_t skip = capacity - position;
+    if (!make_room(head, skip - std::min(skip, sizeof(Entry)))) {
+      drop();
       return;
     }
-    while (!room())
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
-  }
-  if (skip > 0) {
     if (skip >= sizeof(Entry)) {
       Entry wrap{kWrap, 0, 0, 0, 0, 0};
       std::memcpy(ring_.data() + position, &wrap, sizeof wrap);
     }
+    head += skip;
+    head_.store(head, std::memory_order_release);
     position = 0;
+  }
+  if (!make_room(head, need)) {
+    drop();
+    return;
   }
   const std::uint32_t sequence = ++sequence_[static_cast<std::size_t>(channel)];
   Entry entry{static_cast<std::uint32_t>(payload),
@@ -130,7 +149,7 @@ void Recorder::on_publish(int channel, std::int64_t time_ns, const void* message
   std::memcpy(ring_.data() + position, &entry, sizeof entry);
   type.serialize(message, ring_.data() + position + sizeof(Entry));
   recorded_.fetch_add(1, std::memory_order_relaxed);
-  head_.store(head + skip + need, std::memory_order_release);
+  head_.store(head + need, std::memory_order_release);
 }
 
 void Recorder::drain() {

@@ -19,6 +19,7 @@ namespace {
 /// A recorded stream of one output port, decoded on the fly.
 struct Feed {
   std::string port;
+  std::string channel;  ///< "node.port", for messages.
   const MessageTypeInfo* type = nullptr;
   std::vector<const mcap::Message*> messages;  ///< In time order.
 };
@@ -56,7 +57,15 @@ class Player final : public Node {
                         "instants: the log is from another base rate",
                         m.log_time_ns, feed.port));
       }
-      feed.type->deserialize(m.data, outputs_[f]->pending);
+      try {
+        feed.type->deserialize(m.data, outputs_[f]->pending);
+      } catch (const std::runtime_error& e) {
+        // The log's own damage, named as `log export` names it: channel, message, cause.
+        return Status::error(
+            fmt::format("recorded message {} of '{}' (at {:.6f} s) does not "
+                        "decode: {}",
+                        next, feed.channel, static_cast<double>(m.log_time_ns) * 1e-9, e.what()));
+      }
       outputs_[f]->published = true;
       ++next;
     }
@@ -272,7 +281,7 @@ Replay::Replay(ResolvedGraph graph, std::shared_ptr<const mcap::Contents> log, b
             "every channel, or at least the sources' outputs",
             node.name, name));
       }
-      node_feeds.push_back({node.output_declarations[k]->name, graph.channels[channel].type,
+      node_feeds.push_back({node.output_declarations[k]->name, name, graph.channels[channel].type,
                             verifier->messages(channel)});
       verifier->mark(channel, false, "source: played from the log");
     }
@@ -336,6 +345,13 @@ ReplayResult Replay::run(const std::atomic<bool>* stop_request) {
   if (Status s = scheduler_->start(); !s.is_ok()) throw std::runtime_error(s.message());
   result.reason = scheduler_->run(stop_request);
   if (Status s = scheduler_->stop(); !s.is_ok()) throw std::runtime_error(s.message());
+  for (std::size_t i = 0; i < scheduler_->graph().nodes.size(); ++i) {
+    if (scheduler_->node_state(static_cast<int>(i)) == NodeState::kFailed) {
+      result.failures.push_back(fmt::format("node '{}' failed: {}",
+                                            scheduler_->graph().nodes[i].name,
+                                            scheduler_->node_failure(static_cast<int>(i))));
+    }
+  }
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
   result.logical_ns =
       static_cast<std::int64_t>(scheduler_->instants()) * scheduler_->graph().base_period_ns;

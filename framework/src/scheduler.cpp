@@ -549,7 +549,7 @@ void Scheduler::finish_job(NodeRuntime& node, std::int64_t tick, bool late) {
   node.job_state.store(kIdle, std::memory_order_relaxed);
 }
 
-void Scheduler::release(NodeRuntime& node, std::int64_t tick) {
+void Scheduler::release(NodeRuntime& node, std::int64_t tick, std::int64_t instant_deadline_ns) {
   const ResolvedNode& spec = *node.spec;
   // Section 3: inputs are sampled now; a delayed input ignores what became visible this instant.
   for (std::size_t k = 0; k < spec.inputs.size(); ++k) {
@@ -597,7 +597,22 @@ void Scheduler::release(NodeRuntime& node, std::int64_t tick) {
   if (spec.is_synchronous() || node.worker < 0) {
     execute(node);
     node.job_state.store(kDone, std::memory_order_relaxed);
-    if (spec.is_synchronous()) finish_job(node, tick, false);
+    if (spec.is_synchronous()) {
+      // Section 6: a synchronous job that ran past its instant missed its deadline, and its
+      // node's policy decides what readers see, as for any other node: `skip` and `stop`
+      // discard the late result, `hold` announces the previous message again.
+      const bool overran = realtime_ && node.job_end_ns > instant_deadline_ns;
+      if (overran) {
+        node.stats.deadline_misses.fetch_add(1, std::memory_order_relaxed);
+        if (spec.on_miss == MissPolicy::kHold) {
+          for (int c : spec.outputs)
+            reannounce(*channels_[static_cast<std::size_t>(c)], tick);
+        } else if (spec.on_miss == MissPolicy::kStop) {
+          request_stop(StopReason::kDeadlineMiss);
+        }
+      }
+      finish_job(node, tick, overran);
+    }
   } else {
     node.job_state.store(kRunning, std::memory_order_relaxed);
     workers_[static_cast<std::size_t>(node.worker)]->post(node.index);
@@ -646,11 +661,7 @@ void Scheduler::run_instant(std::int64_t tick, std::int64_t instant_deadline_ns)
       continue;
     }
     node.trigger_pending = false;
-    release(node, tick);
-    if (realtime_ && spec.is_synchronous() && node.job_end_ns > instant_deadline_ns) {
-      node.stats.deadline_misses.fetch_add(1, std::memory_order_relaxed);
-      if (spec.on_miss == MissPolicy::kStop) request_stop(StopReason::kDeadlineMiss);
-    }
+    release(node, tick, instant_deadline_ns);
   }
   instants_.fetch_add(1, std::memory_order_relaxed);
 }

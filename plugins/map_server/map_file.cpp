@@ -16,16 +16,7 @@ using drivers::fail_at;
 using drivers::read_key;
 
 OccupancyGrid load_map(const std::filesystem::path& yaml_path) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(yaml_path.string());
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(
-        fmt::format("{}: cannot open the map description", yaml_path.string()));
-  } catch (const YAML::ParserException& e) {
-    throw std::runtime_error(
-        fmt::format("{}:{}:{}: {}", yaml_path.string(), e.mark.line + 1, e.mark.column + 1, e.msg));
-  }
+  const YAML::Node root = drivers::load_yaml_file(yaml_path, "map description");
   if (!root.IsMap()) fail_at(yaml_path, root, "a map description is a YAML mapping");
   const auto image_name = read_key<std::string>(yaml_path, root, "image");
   const auto resolution = read_key<double>(yaml_path, root, "resolution");

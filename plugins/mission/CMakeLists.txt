@@ -4,7 +4,7 @@ add_library(omniflow_mission_report STATIC mission_report.cpp)
 target_include_directories(omniflow_mission_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(omniflow_mission_report PUBLIC omniflow_plugin_api
                       PRIVATE omniflow_warnings omniflow::opencv_core omniflow::opencv_imgproc
-                      omniflow::opencv_imgcodecs yaml-cpp fmt::fmt)
+                      omniflow::opencv_imgcodecs omniflow_yaml_file yaml-cpp fmt::fmt)
 
 omniflow_add_plugin(mission SOURCES mission.cpp LIBRARIES omniflow_mission_report fmt::fmt)
 

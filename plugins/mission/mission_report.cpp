@@ -1,5 +1,7 @@
 #include "mission_report.hpp"
 
+#include "omniflow/drivers/yaml_file.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -50,15 +52,7 @@ std::vector<Goal> load_goals(const std::filesystem::path& file) {
     return mark.line >= 0 ? fmt::format("{}:{}:{}", file.string(), mark.line + 1, mark.column + 1)
                           : file.string();
   };
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(file.string());
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(fmt::format("{}: cannot open the goal list", file.string()));
-  } catch (const YAML::ParserException& e) {
-    throw std::runtime_error(
-        fmt::format("{}:{}:{}: {}", file.string(), e.mark.line + 1, e.mark.column + 1, e.msg));
-  }
+  const YAML::Node root = drivers::load_yaml_file(file, "goal list");
   const YAML::Node goals = root.IsMap() ? root["goals"] : YAML::Node();
   if (!goals || !goals.IsSequence() || goals.size() == 0) {
     throw std::runtime_error(

@@ -988,19 +988,27 @@ namespace {
 }  // namespace
 
 Grid load_movingai_map(const std::filesystem::path& file) {
+  std::error_code status_error;
+  if (std::filesystem::exists(file, status_error) &&
+      !std::filesystem::is_regular_file(file, status_error))
+    fail(file, 0, "not a regular file (a directory, a FIFO or a device?)");
   std::ifstream in(file);
   if (!in) fail(file, 0, "cannot open map file");
   std::string line;
   int line_number = 0;
   int width = -1;
   int height = -1;
+  bool map_line = false;
   while (std::getline(in, line)) {
     ++line_number;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream words(line);
     std::string key;
     words >> key;
-    if (key == "map") break;
+    if (key == "map") {
+      map_line = true;
+      break;
+    }
     if (key == "type") continue;
     int value = 0;
     if (!(words >> value) || value <= 0) {
@@ -1015,6 +1023,20 @@ Grid load_movingai_map(const std::filesystem::path& file) {
     }
   }
   if (width < 0 || height < 0) fail(file, line_number, "missing 'width' or 'height' before 'map'");
+  if (!map_line) fail(file, line_number, "the header ends without a 'map' line");
+  // Each cell is a byte of the file: a header that promises millions more cells than the rest
+  // of the file holds is refused before the grid is allocated (found by fuzz_movingai: 64000 x
+  // 64000). A small grid is cheap, and its rows give the more precise "map ends after" error.
+  const auto here = static_cast<std::streamoff>(in.tellg());
+  std::error_code size_error;
+  const auto size = std::filesystem::file_size(file, size_error);
+  const std::uint64_t cells = std::uint64_t(width) * std::uint64_t(height);
+  if (!size_error && here >= 0 && cells > (1U << 20) &&
+      cells > size - static_cast<std::uint64_t>(here)) {
+    fail(file, line_number,
+         fmt::format("the header promises {} x {} cells, but only {} bytes follow", width, height,
+                     size - static_cast<std::uint64_t>(here)));
+  }
   Grid grid(width, height);
   for (int y = 0; y < height; ++y) {
     if (!std::getline(in, line))

@@ -302,6 +302,12 @@ TEST_CASE("MovingAI loaders name the file, the line and the cause") {
   auto truncated = write("truncated.map", "type octile\nheight 3\nwidth 1\nmap\n.\n");
   CHECK_THAT(message([&] { load_movingai_map(truncated); }),
              Catch::Contains(":6: map ends after 1 of 3 rows"));
+  auto huge = write("huge.map", "type octile\nheight 64\nwidth 64000000\nmap\n...\n");
+  CHECK(message([&] { load_movingai_map(huge); }) ==
+        huge.string() + ":4: the header promises 64000000 x 64 cells, but only 4 bytes follow");
+  auto no_map = write("no-map.map", "type octile\nheight 64\nwidth 64000000\n");
+  CHECK(message([&] { load_movingai_map(no_map); }) ==
+        no_map.string() + ":3: the header ends without a 'map' line");
   auto header = write("header.map", "type octile\nheight x\n");
   CHECK(message([&] { load_movingai_map(header); }) ==
         header.string() + ":2: expected 'height N' with N > 0");

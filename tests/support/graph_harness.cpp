@@ -188,4 +188,11 @@ int run_cli_as(const std::string& setpriv_arguments, const std::string& argument
       output);
 }
 
+int run_cli_after(const std::string& shell_commands, const std::string& arguments,
+                  std::string& output) {
+  return run_command(fmt::format("{}; OMNIFLOW_PLUGIN_PATH={} {} {} 2>&1", shell_commands,
+                                 fixture_plugin_dir().string(), OMNIFLOW_CLI, arguments),
+                     output);
+}
+
 }  // namespace omniflow::testing

@@ -71,5 +71,8 @@ int run_cli(const std::string& arguments, std::string& output);
 /// Same, under `setpriv SETPRIV_ARGUMENTS` (to run without privileges).
 int run_cli_as(const std::string& setpriv_arguments, const std::string& arguments,
                std::string& output);
+/// Same, after SHELL_COMMANDS in the same shell (`ulimit -f 1024` for a disk that fills up).
+int run_cli_after(const std::string& shell_commands, const std::string& arguments,
+                  std::string& output);
 
 }  // namespace omniflow::testing

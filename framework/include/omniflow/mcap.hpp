@@ -8,8 +8,10 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace omniflow::mcap {
@@ -54,6 +56,8 @@ class Writer final {
   bool ok() const { return error_.empty(); }
   const std::string& error() const { return error_; }
   std::uint64_t bytes_written() const { return offset_; }
+  /// Messages in chunks that reached the file: after a failed write, fewer than were given.
+  std::uint64_t messages_written() const { return messages_written_; }
 
  private:
   struct ChunkIndex {
@@ -82,6 +86,7 @@ class Writer final {
   std::vector<ChunkIndex> chunk_indexes_;
   std::map<std::uint16_t, std::uint64_t> channel_counts_;
   std::uint64_t message_count_ = 0, first_time_ = 0, last_time_ = 0;
+  std::uint64_t chunk_message_count_ = 0, messages_written_ = 0;
 };
 
 struct Schema {
@@ -102,6 +107,17 @@ struct Message {
   std::vector<std::uint8_t> data;
 };
 
+/// An interval of log time whose messages were lost (a damaged chunk, a cut, a repaired file's
+/// source): from the last instant read before the loss to the first one read after it, both
+/// possibly partial. `to_ns` is UINT64_MAX when nothing was read after the loss.
+struct Gap {
+  std::uint64_t from_ns = 0;
+  std::uint64_t to_ns = UINT64_MAX;
+};
+
+/// Metadata record that `omniflow log repair` adds: key `gaps_ns`, in format_gaps' form.
+inline constexpr std::string_view kRepairMetadata = "omniflow.repair";
+
 /// Everything readable in a file. A file cut short (a crash) or with a damaged chunk still
 /// yields every complete chunk; `problems` says what was lost and where.
 struct Contents {
@@ -118,13 +134,32 @@ struct Contents {
   /// When data was lost (a cut, a damaged chunk): the log time from which the streams may have
   /// gaps. Everything strictly before it is whole. UINT64_MAX when nothing was lost.
   std::uint64_t whole_until_ns = UINT64_MAX;
+  std::vector<Gap> gaps;  ///< In log order; a repaired file's come from its metadata.
+  bool indexed = false;   ///< The summary's chunk index was intact (CRC) and guided the walk.
   std::vector<std::string> problems;
 };
 
 /// Reads the data section record by record, holding the whole file in memory (a 300 s tour
 /// with every channel is about 200 MB). Throws std::runtime_error (naming the file) only
 /// when nothing can be recovered: no such file, or not an MCAP file.
+///
+/// Damage costs only the chunks it touches. When the footer and the summary are intact (the
+/// summary CRC holds), the summary's chunk index says where every chunk starts, so a record
+/// whose length was damaged is skipped to the next indexed chunk. Without an intact summary (a
+/// file cut short, a damaged footer), the walk resynchronises on the next byte where a whole
+/// chunk begins: its fixed fields must add up to its record length, and its CRC must hold.
 Contents read(const std::filesystem::path& file);
+
+/// The same from bytes in memory; `name` stands for the file in messages (fuzzing, tests).
+Contents read_bytes(std::span<const std::uint8_t> bytes, const std::string& name);
+
+/// "FROM-TO,FROM-TO" in ns ("FROM-" when open-ended), and back; nullopt for bad text.
+std::string format_gaps(const std::vector<Gap>& gaps);
+std::optional<std::vector<Gap>> parse_gaps(std::string_view text);
+
+/// Adds every schema and channel of `from` to `to`; returns the new id of each old channel id.
+/// For tools that rewrite a log (`log repair`, the fuzzing seeds, tests).
+std::map<std::uint16_t, std::uint16_t> copy_channels(const Contents& from, Writer& to);
 
 /// "none" or "zstd"; throws std::invalid_argument naming the choices for anything else.
 Writer::Compression parse_compression(const std::string& name);

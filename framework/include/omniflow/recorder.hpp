@@ -52,8 +52,16 @@ class Recorder final : public MessageObserver {
   /// Drains the ring, closes the file. Call after the run; idempotent.
   void finish();
 
+  /// Messages put in the ring; after finish(), written() says how many reached the file.
   std::uint64_t recorded() const { return recorded_.load(); }
+  std::uint64_t written() const { return writer_->messages_written(); }
+  /// Messages dropped, whether for a full ring or, among them, for being larger than it.
   std::uint64_t dropped() const { return dropped_.load(); }
+  std::uint64_t oversize() const { return oversize_; }
+  /// The first message larger than the ring: its channel name and its size in bytes.
+  const std::string& oversize_channel() const { return oversize_channel_; }
+  std::size_t oversize_bytes() const { return oversize_bytes_; }
+  std::size_t ring_bytes() const { return ring_.size(); }
   /// Empty, or why the file is incomplete (a write failed).
   std::string error() const;
   std::uint64_t bytes_written() const;
@@ -73,6 +81,9 @@ class Recorder final : public MessageObserver {
   std::atomic<std::uint64_t> recorded_{0};
   std::atomic<std::uint64_t> dropped_{0};
   std::int64_t first_drop_ns_ = -1;
+  std::uint64_t oversize_ = 0;  ///< Scheduler thread only.
+  std::string oversize_channel_;
+  std::size_t oversize_bytes_ = 0;
   bool wait_when_full_ = false;
   std::vector<std::uint32_t> sequence_;
   std::thread thread_;

@@ -38,6 +38,9 @@ struct ReplayResult {
   StopReason reason = StopReason::kCompleted;
   std::vector<ChannelVerdict> channels;  ///< In graph channel order.
   std::vector<std::string> sources;      ///< Nodes fed from the log.
+  /// "node 'x' failed: cause", for each node that failed: a player whose recorded message does
+  /// not decode, or a recomputed node. A replay with failures did not replay the log.
+  std::vector<std::string> failures;
   std::int64_t logical_ns = 0;
   double wall_s = 0.0;
   bool identical() const;

@@ -118,7 +118,7 @@ class Scheduler final {
   class Context;
 
   void run_instant(std::int64_t tick, std::int64_t instant_deadline_ns);
-  void release(NodeRuntime& node, std::int64_t tick);
+  void release(NodeRuntime& node, std::int64_t tick, std::int64_t instant_deadline_ns);
   void execute(NodeRuntime& node);
   void finish_job(NodeRuntime& node, std::int64_t tick, bool late);
   void commit(ChannelRuntime& channel, int slot, std::int64_t tick);
