@@ -318,6 +318,12 @@ void check_late_results_discarded(const omniflow::testing::RunOutcome& outcome) 
     CHECK(static_cast<long>(sample.value) % 2 == 1);
 }
 
+/// `stop`: the graph stops safely, because of the miss.
+void check_stopped_by_miss(const omniflow::testing::RunOutcome& outcome) {
+  REQUIRE(outcome.error.empty());
+  CHECK(outcome.reason == StopReason::kDeadlineMiss);
+}
+
 /// `hold`: readers are handed the previous message again.
 void check_previous_repeated(const omniflow::testing::RunOutcome& outcome) {
   REQUIRE(outcome.error.empty());
@@ -347,8 +353,7 @@ nodes:
   }
   SECTION("stop: the graph stops safely") {
     const auto outcome = run_with_policy(graph, "stop");
-    REQUIRE(outcome.error.empty());
-    CHECK(outcome.reason == StopReason::kDeadlineMiss);
+    check_stopped_by_miss(outcome);
     CHECK(outcome.scheduler->instants() < 50);
   }
 }
@@ -372,8 +377,6 @@ nodes:
     check_previous_repeated(run_with_policy(graph, "hold"));
   }
   SECTION("stop") {
-    const auto outcome = run_with_policy(graph, "stop");
-    REQUIRE(outcome.error.empty());
-    CHECK(outcome.reason == StopReason::kDeadlineMiss);
+    check_stopped_by_miss(run_with_policy(graph, "stop"));
   }
 }

@@ -407,8 +407,6 @@ ChunkHeader parse_chunk_header(std::span<const std::uint8_t> body) {
   return h;
 }
 
-void parse_records(std::span<const std::uint8_t> records, Contents& out);
-
 /// The records other than chunks and Data End, which the walk handles itself.
 void parse_one(std::uint8_t opcode, std::span<const std::uint8_t> body, Contents& out) {
   Cursor c{body};
