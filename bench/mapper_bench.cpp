@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <string>
 #include <vector>
@@ -97,6 +98,32 @@ int main(int argc, char** argv) {
     for (double range : {2.0, 3.0, 4.0, 8.0}) {
       Case c{fmt::format("max_range_m {}", range), base};
       c.settings.max_range_m = range;
+      cases.push_back(c);
+    }
+    for (double margin : {0.0, 0.05, 0.3, 0.5}) {
+      Case c{fmt::format("carve_margin_m {}", margin), base};
+      c.settings.carve_margin_m = margin;
+      cases.push_back(c);
+    }
+    for (double fraction : {0.0, 0.1, 0.2}) {
+      Case c{fmt::format("carve_margin_fraction {}", fraction), base};
+      c.settings.carve_margin_fraction = fraction;
+      cases.push_back(c);
+    }
+    {
+      Case c{"no carve margin (the rays free up to their point)", base};
+      c.settings.carve_margin_m = 0.0;
+      c.settings.carve_margin_fraction = 0.0;
+      cases.push_back(c);
+    }
+    for (double height : {0.1, 0.15}) {
+      Case c{fmt::format("min_height_m {}", height), base};
+      c.settings.min_height_m = height;
+      cases.push_back(c);
+    }
+    for (double tolerance : {0.02, 0.2, 100.0}) {
+      Case c{fmt::format("floor_tolerance_m {}", tolerance), base};
+      c.settings.floor_tolerance_m = tolerance;
       cases.push_back(c);
     }
     for (double blocked : {0.85, 1.5, 3.0, 5.0}) {
@@ -206,6 +233,56 @@ int main(int argc, char** argv) {
             errors.size(), errors[errors.size() / 2], errors[errors.size() * 9 / 10],
             errors.back());
       }
+    }
+    {
+      // The points behind false obstacles: blocked cells of the default map with no true
+      // obstacle within one cell. Their heights and ranges say which error made them.
+      mapping::OccupancyMapper mapper(base);
+      for (const auto& set : recorded.sets)
+        mapper.integrate(set.header.sequence_number, set.viewpoint, set.points);
+      auto near_true = [&](double x, double z) {
+        for (int dh = -1; dh <= 1; ++dh)
+          for (int dv = -1; dv <= 1; ++dv)
+            if (blocked(x + dh * t.resolution_m, z + dv * t.resolution_m)) return true;
+        return false;
+      };
+      std::vector<double> heights, ranges;
+      std::size_t false_cells = 0;
+      const double res = base.resolution_m;
+      for (std::int32_t v = 0; v < mapper.height_cells(); ++v)
+        for (std::int32_t h = 0; h < mapper.width_cells(); ++h) {
+          const mapping::CellIndex cell{mapper.origin().h + h, mapper.origin().v + v};
+          if (mapper.classify(cell) != omniflow::OccupancyGrid::kBlocked) continue;
+          const double cx = (cell.h + 0.5) * res, cz = (cell.v + 0.5) * res;
+          if (near_true(cx, cz)) continue;
+          ++false_cells;
+          if (std::getenv("OMNIFLOW_BENCH_FALSE_CELLS") != nullptr) {
+            const auto e = mapper.evidence(cell);
+            fmt::print("  false cell ({:.2f}, {:.2f}): {} hits, {} misses\n", cx, cz, e.hits,
+                       e.misses);
+          }
+          for (const auto& [id, set] : last)
+            for (const auto& p : set->points)
+              if (mapper.cell_of(p.x_m, p.z_m) == cell && -p.y_m >= base.min_height_m &&
+                  -p.y_m <= base.max_height_m) {
+                heights.push_back(-p.y_m);
+                if (std::getenv("OMNIFLOW_BENCH_FALSE_CELLS") != nullptr)
+                  fmt::print(
+                      "    keyframe {} from ({:.2f}, {:.2f}): point ({:.2f}, {:.2f}) at height "
+                      "{:.3f}\n",
+                      id, set->viewpoint.x_m, set->viewpoint.z_m, p.x_m, p.z_m, -p.y_m);
+                ranges.push_back(
+                    std::hypot(p.x_m - set->viewpoint.x_m, p.z_m - set->viewpoint.z_m));
+              }
+        }
+      auto quantiles = [](std::vector<double> v) {
+        if (v.empty()) return std::string("none");
+        std::sort(v.begin(), v.end());
+        auto q = [&](double f) { return v[static_cast<std::size_t>(f * (v.size() - 1))]; };
+        return fmt::format("p10 {:+.3f} p50 {:+.3f} p90 {:+.3f}", q(0.1), q(0.5), q(0.9));
+      };
+      fmt::print("false obstacles: {} cells, {} points in them; height {}; range {}\n", false_cells,
+                 heights.size(), quantiles(heights), quantiles(ranges));
     }
     fmt::print("point beyond (+) the first true obstacle on its ray, metres, by range:\n");
     double low = 0;

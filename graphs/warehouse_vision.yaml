@@ -53,7 +53,10 @@ nodes:
       max_x_m: 30
       max_z_m: 20
 
-  # Plans on the mapping worker; unexplored cells count as free until seen.
+  # Plans on the mapping worker; unexplored cells count as free until seen, except just behind
+  # a mapped obstacle (a rack seen from the aisle goes on behind its face). A goal that the
+  # built map puts in an obstacle (VO's drift, or a false obstacle) moves to the nearest
+  # plannable cell within half a metre.
   - name: planner
     plugin: planner
     trigger: goal
@@ -62,6 +65,8 @@ nodes:
     params:
       algorithm: jps
       unknown_is_blocked: false
+      unknown_near_blocked_m: 0.5
+      goal_tolerance_m: 0.5
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
 
   - name: controller
@@ -137,7 +142,7 @@ connections:
   - world.grid -> robot.grid
   - mapper.grid -> planner.grid
   - mapper.grid -> controller.grid
-  - mapper.grid -> mission.grid
+  - mapper.full_grid -> mission.grid
   - mission.goal -> planner.goal
   - filter.estimate -> planner.pose
   - planner.path -> controller.path

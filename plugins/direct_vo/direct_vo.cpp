@@ -50,6 +50,9 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "Longest epipolar segment searched"},
     {"min_parallax_rad", ParamType::kDouble, "rad", "0.005", 0, 1, nullptr,
      "No depth update for a smaller angle between the rays (pure rotation gives 0)"},
+    {"max_depth_disagreements", ParamType::kInt, "", "3", 1, 255, nullptr,
+     "A point whose epipolar search fails (no match, or beyond 3 sigma) this many times in a row "
+     "restarts from the initial inverse depth"},
     {"converged_relative_stddev", ParamType::kDouble, "", "0.1", 0.001, 1, nullptr,
      "sigma / mu under which an inverse depth counts as converged"},
     {"keyframe_distance_m", ParamType::kDouble, "m", "0.4", 0.01, 100, nullptr,
@@ -137,6 +140,7 @@ class DirectVoNode final : public omniflow::Node {
     settings_.epipolar_line_stddev_px = p.get_double("epipolar_line_stddev_px");
     settings_.max_search_px = p.get_double("max_search_px");
     settings_.min_parallax_rad = p.get_double("min_parallax_rad");
+    settings_.max_depth_disagreements = static_cast<int>(p.get_int("max_depth_disagreements"));
     settings_.converged_relative_stddev = p.get_double("converged_relative_stddev");
     settings_.keyframe_distance_m = p.get_double("keyframe_distance_m");
     settings_.keyframe_parallax_px = p.get_double("keyframe_parallax_px");
@@ -178,9 +182,9 @@ class DirectVoNode final : public omniflow::Node {
     fmt::print(
         stderr,
         "direct_vo: {} frames, {} with a pose ({:.1f} %), {} lost, {} keyframes, {} with the "
-        "position from the wheels, last scale correction {:.4f} +- {:.4f}\n",
+        "position from the wheels, last scale correction {:.4f} +- {:.4f}, {} depths restarted\n",
         frames_, tracked_, frames_ ? 100.0 * tracked_ / frames_ : 0.0, lost_, keyframes_,
-        wheel_assisted_, last_scale_, last_scale_stddev_);
+        wheel_assisted_, last_scale_, last_scale_stddev_, vo_ ? vo_->depth_resets() : 0);
     if (lost_ > 0 && lost_is_failure_) {
       return omniflow::Status::error(fmt::format(
           "tracking was lost on {} of {} frames (the first: frame {}); see the status port for "

@@ -143,6 +143,57 @@ TEST_CASE("depths converge to the rendered ones on a wheel-odometry baseline") {
   CHECK(quantile(0.9) < 1.15);
 }
 
+TEST_CASE("a depth certain and wrong is found out and starts again") {
+  // One pixel block in ten gets depths 0.4 times the true ones, certain to 1 %: the epipolar
+  // search around them finds no match, and the points must start again rather than keep their
+  // false certainty (which would map obstacles that are not there).
+  const auto corrupted = [](int u, int v) { return (u / 16 + v / 16) % 10 == 0; };
+  const auto run = [&](int max_disagreements, std::uint64_t& resets) {
+    Camera camera;
+    vo::GroundPose pose{14.0, 4.5, M_PI / 2};  // looking up the cross aisle
+    vo::Settings s = settings();
+    s.max_depth_disagreements = max_disagreements;
+    s.keyframe_distance_m = 10.0;  // one keyframe throughout
+    s.keyframe_parallax_px = 1000.0;
+    s.keyframe_min_visible_share = 0.0;
+    vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+    (void)odometry.process(camera.render(pose).data(), 640, &pose);
+    const std::vector<float> true_depth = camera.depth();
+    std::vector<float> wrong = true_depth;
+    for (std::size_t i = 0; i < wrong.size(); ++i)
+      if (corrupted(static_cast<int>(i % 640), static_cast<int>(i / 640))) wrong[i] *= 0.4F;
+    odometry.set_keyframe_depths(wrong.data(), 0.01);
+    for (int i = 1; i <= 48; ++i) {
+      pose.z_m += 0.5 / 60;
+      (void)odometry.process(camera.render(pose).data(), 640, &pose);
+    }
+    resets = odometry.depth_resets();
+    int still_wrong = 0, converged = 0;
+    for (const auto& point : odometry.keyframe_points()) {
+      if (!point.visible) continue;  // out of view at the end: searched for a while only
+      if (!corrupted(static_cast<int>(point.u), static_cast<int>(point.v))) continue;
+      if (!point.converged) continue;
+      const float depth =
+          true_depth[static_cast<std::size_t>(point.v) * 640 + static_cast<std::size_t>(point.u)];
+      ++converged;
+      if (1.0 / point.inverse_depth < 0.6 * depth) ++still_wrong;
+    }
+    return converged > 0 ? static_cast<double>(still_wrong) / converged : 1.0;
+  };
+  std::uint64_t resets = 0, resets_off = 0;
+  const double share_wrong = run(3, resets);
+  const double share_wrong_off = run(255, resets_off);
+  INFO(fmt::format("still wrong: {:.3f} with restarts ({} of them), {:.3f} without", share_wrong,
+                   resets, share_wrong_off));
+  CHECK(resets > 50);
+  // Half are found out. The rest lie on smooth texture where a wrong depth still finds a match
+  // within its own +-2 sigma (the ceiling 14 m away, 0.4 m of baseline), or restarted and
+  // locked onto another wrong match. A wider search about converged points finds more of
+  // them but restarts good points too: the tours' ATE grew from 0.1-0.4 % to 0.8-3.3 %.
+  CHECK(share_wrong < 0.6);
+  CHECK(share_wrong_off > 0.9);  // the check can fail: without restarts they all stay wrong
+}
+
 TEST_CASE("a pure rotation is tracked and triangulates nothing") {
   Camera camera;
   const vo::GroundPose start{5.0, 5.25, 0.0};

@@ -406,7 +406,26 @@ void DirectVisualOdometry::update_depths(const SE3& pose, double alpha, double b
       }
       previous_ssd = ssd;
     }
-    if (best_step < 0 || !(best < max_ssd)) continue;
+    if (best_step < 0) continue;
+    // A point whose own segment holds no match, again and again while it is in view, was
+    // triangulated wrong: its true match lies outside mu +- 2 sigma. Left alone it would keep
+    // its false certainty, be propagated to the next keyframes and map an obstacle that is not
+    // there.
+    auto disagree = [&] {
+      if (point.observations == 0) return;
+      if (++point.disagreements < settings_.max_depth_disagreements) return;
+      point.inverse_depth = static_cast<float>(settings_.initial_inverse_depth);
+      point.variance = static_cast<float>(settings_.initial_inverse_depth_stddev *
+                                          settings_.initial_inverse_depth_stddev);
+      point.observations = 0;
+      point.disagreements = 0;
+      point.converged = false;
+      ++depth_resets_;
+    };
+    if (!(best < max_ssd)) {
+      disagree();
+      continue;
+    }
     if (second < 1.5 * best && steps > 5) continue;  // ambiguous: a repeated texture
     double offset = 0.0;
     if (std::isfinite(around[0]) && std::isfinite(around[2])) {
@@ -446,8 +465,10 @@ void DirectVisualOdometry::update_depths(const SE3& pose, double alpha, double b
     const double innovation = mu_observed - mu;
     if (point.observations > 0 &&
         innovation * innovation > 9.0 * (point.variance + variance_observed)) {
+      disagree();
       continue;
     }
+    point.disagreements = 0;
     const InverseDepth fused = fuse({mu, point.variance}, {mu_observed, variance_observed});
     point.inverse_depth = static_cast<float>(fused.mean);
     point.variance = static_cast<float>(fused.variance);
@@ -585,6 +606,7 @@ void DirectVisualOdometry::make_keyframe(const std::optional<SE3>& new_from_old)
       point.variance = 0.25F * floor_mu * floor_mu;
     }
     point.observations = 0;
+    point.disagreements = 0;
     const PixelSample& s = keyframe_image_.at(0, pixel.x, pixel.y);
     point.gradient_x = s.gradient_x;
     point.gradient_y = s.gradient_y;

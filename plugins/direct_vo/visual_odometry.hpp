@@ -50,7 +50,10 @@ struct Settings final {
   double max_inverse_depth = 10.0;            ///< 1/m: nothing nearer than 0.1 m.
   double epipolar_line_stddev_px = 0.5;       ///< Pose error as a shift of the epipolar line.
   double max_search_px = 80.0;
-  double min_parallax_rad = 0.005;          ///< No depth update below this angle.
+  double min_parallax_rad = 0.005;  ///< No depth update below this angle.
+  /// A point whose search fails (no match, or one beyond 3 sigma) this many times in a row has
+  /// a wrong depth, not an occlusion: it starts again from the initial N(mu_0, sigma_0^2).
+  int max_depth_disagreements = 3;
   double converged_relative_stddev = 0.1;   ///< sigma / mu under which a depth is converged.
   double keyframe_distance_m = 0.4;         ///< The paper's rule: a fixed distance travelled.
   double keyframe_parallax_px = 30.0;       ///< Mean translational flow since the keyframe.
@@ -132,11 +135,14 @@ class DirectVisualOdometry final {
     float gradient_x, gradient_y;
     std::array<float, kPatternSize> reference;  ///< Level-0 pattern intensities.
     std::uint16_t observations;
+    std::uint8_t disagreements;  ///< Failed searches in a row (max_depth_disagreements).
     bool converged;
     bool visible;  ///< In the last evaluated frame.
   };
   const std::vector<Point>& keyframe_points() const { return points_; }
   int depth_updates_last_frame() const { return depth_updates_; }
+  /// Points restarted by max_depth_disagreements since construction.
+  std::uint64_t depth_resets() const { return depth_resets_; }
 
  private:
   struct Evaluation final {
@@ -208,6 +214,7 @@ class DirectVisualOdometry final {
   int consecutive_lost_ = 0;
   std::uint32_t lost_frames_ = 0;
   int depth_updates_ = 0;
+  std::uint64_t depth_resets_ = 0;
   bool translation_from_all_points_ = true;
   bool fix_translation_ = false;
   double scale_ = 1.0, scale_stddev_ = 0.0;  ///< The last correction and its std.

@@ -3,6 +3,7 @@
 #include <memory>
 #include <optional>
 #include <stdexcept>
+#include <string>
 
 #include <fmt/format.h>
 
@@ -27,6 +28,13 @@ constexpr omniflow::ParamDecl kParams[] = {
      "Points higher than this pass over the robot (its height)"},
     {"max_range_m", ParamType::kDouble, "m", "6", 0.1, 1000, nullptr,
      "Points farther than this from their keyframe's optical centre are left out"},
+    {"floor_tolerance_m", ParamType::kDouble, "m", "0.05", 0, 100, nullptr,
+     "Points lower than this below the floor are depth errors: left out, not floor evidence"},
+    {"carve_margin_m", ParamType::kDouble, "m", "0.15", 0, 100, nullptr,
+     "A ray is free evidence only up to this ground distance before its point, plus "
+     "carve_margin_fraction of its range (evidence rule)"},
+    {"carve_margin_fraction", ParamType::kDouble, "", "0.05", 0, 0.99, nullptr,
+     "The part of a ray's range before its point that is not free evidence (see carve_margin_m)"},
     {"blocked_count", ParamType::kInt, "", "3", 0, 1e9, nullptr,
      "T1 of the paper's rule: a cell holding more points than this is blocked"},
     {"hit_log_odds", ParamType::kDouble, "", "0.85", 1e-6, 100, nullptr,
@@ -37,6 +45,9 @@ constexpr omniflow::ParamDecl kParams[] = {
      "A cell whose evidence reaches this is blocked (evidence rule)"},
     {"free_log_odds", ParamType::kDouble, "", "-0.6", -1000, 1000, nullptr,
      "A cell whose evidence is at most this is free; between the two, unknown (evidence rule)"},
+    {"window_keyframes", ParamType::kInt, "", "0", 0, 1e9, nullptr,
+     "grid holds only the newest this many keyframes (by index): VO drifts, and what it mapped "
+     "long ago no longer lines up with the current pose; 0 keeps all"},
     {"growth_margin_m", ParamType::kDouble, "m", "2", 0, 1000, nullptr,
      "When a point falls outside the grid, the grid grows to hold it and this much more"},
     {"min_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
@@ -52,7 +63,11 @@ constexpr omniflow::PortDecl kPorts[] = {
      "Keyframe points (eq. 4), world frame, metres, with their viewpoint; the sequence number "
      "names the keyframe (a set sent again replaces the first)"},
     {"grid", PortDirection::kOutput, omniflow::OccupancyGrid::kTypeName, false,
-     "The map, world frame: at the first release, then after every keyframe"},
+     "The map, world frame: at the first release, then after every keyframe (the newest "
+     "window_keyframes keyframes when it is set)"},
+    {"full_grid", PortDirection::kOutput, omniflow::OccupancyGrid::kTypeName, false,
+     "Every keyframe's evidence, whatever window_keyframes says, at the same instants as grid: "
+     "the whole map built, for the report"},
 };
 
 class GridMapperNode final : public omniflow::Node {
@@ -66,23 +81,32 @@ class GridMapperNode final : public omniflow::Node {
     s.min_height_m = p.get_double("min_height_m");
     s.max_height_m = p.get_double("max_height_m");
     s.max_range_m = p.get_double("max_range_m");
+    s.floor_tolerance_m = p.get_double("floor_tolerance_m");
+    s.carve_margin_m = p.get_double("carve_margin_m");
+    s.carve_margin_fraction = p.get_double("carve_margin_fraction");
     s.blocked_count = static_cast<int>(p.get_int("blocked_count"));
     s.hit_log_odds = p.get_double("hit_log_odds");
     s.miss_log_odds = p.get_double("miss_log_odds");
     s.blocked_log_odds = p.get_double("blocked_log_odds");
     s.free_log_odds = p.get_double("free_log_odds");
     s.growth_margin_m = p.get_double("growth_margin_m");
+    s.window_keyframes = static_cast<std::uint32_t>(p.get_int("window_keyframes"));
     s.initial_min_x_m = p.get_double("min_x_m");
     s.initial_min_z_m = p.get_double("min_z_m");
     s.initial_max_x_m = p.get_double("max_x_m");
     s.initial_max_z_m = p.get_double("max_z_m");
     try {
       mapper_.emplace(s);
+      if (s.window_keyframes > 0) {
+        s.window_keyframes = 0;
+        full_mapper_.emplace(s);
+      }
     } catch (const std::exception& e) {
       return omniflow::Status::error(e.what());
     }
     points_in_ = context.input<omniflow::PointSet>("points");
     grid_out_ = context.output<omniflow::OccupancyGrid>("grid");
+    full_grid_out_ = context.output<omniflow::OccupancyGrid>("full_grid");
     return omniflow::Status::ok();
   }
 
@@ -101,6 +125,8 @@ class GridMapperNode final : public omniflow::Node {
       last_channel_sequence_ = points_in_.sequence();
       try {
         hits_ += mapper_->integrate(set.header.sequence_number, set.viewpoint, set.points);
+        if (full_mapper_)
+          full_mapper_->integrate(set.header.sequence_number, set.viewpoint, set.points);
       } catch (const std::runtime_error& e) {
         return omniflow::Status::error(
             fmt::format("keyframe {}: {}", set.header.sequence_number, e.what()));
@@ -109,9 +135,14 @@ class GridMapperNode final : public omniflow::Node {
       changed = true;
     }
     if (changed) {
+      const omniflow::Header header{context.time_ns, static_cast<std::uint32_t>(sets_),
+                                    omniflow::Frame::kWorld};
       omniflow::OccupancyGrid& grid = grid_out_.write();
       mapper_->fill(grid);
-      grid.header = {context.time_ns, static_cast<std::uint32_t>(sets_), omniflow::Frame::kWorld};
+      grid.header = header;
+      omniflow::OccupancyGrid& full = full_grid_out_.write();
+      (full_mapper_ ? *full_mapper_ : *mapper_).fill(full);
+      full.header = header;
       published_ = true;
     }
     return omniflow::Status::ok();
@@ -119,7 +150,7 @@ class GridMapperNode final : public omniflow::Node {
 
   omniflow::Status stop() override {
     omniflow::OccupancyGrid grid;
-    mapper_->fill(grid);
+    (full_mapper_ ? *full_mapper_ : *mapper_).fill(grid);
     std::size_t blocked = 0, free = 0;
     for (const std::uint8_t c : grid.cells) {
       blocked += c == omniflow::OccupancyGrid::kBlocked ? 1 : 0;
@@ -127,20 +158,24 @@ class GridMapperNode final : public omniflow::Node {
     }
     fmt::print(stderr,
                "grid_mapper: {} keyframes ({} point sets, {} missed), {} points, {} obstacle "
-               "hits; {}x{} cells of {} m: {} blocked, {} free, {} unknown\n",
-               mapper_->keyframes(), sets_, missed_sets_, mapper_->points_integrated(), hits_,
-               grid.width_cells, grid.height_cells, grid.resolution_m, blocked, free,
-               grid.cells.size() - blocked - free);
+               "hits; {}x{} cells of {} m: {} blocked, {} free, {} unknown{}\n",
+               full_mapper_ ? full_mapper_->keyframes() : mapper_->keyframes(), sets_, missed_sets_,
+               mapper_->points_integrated(), hits_, grid.width_cells, grid.height_cells,
+               grid.resolution_m, blocked, free, grid.cells.size() - blocked - free,
+               full_mapper_ ? fmt::format("; the planning grid holds the newest {} ({} forgotten)",
+                                          mapper_->keyframes(), mapper_->keyframes_forgotten())
+                            : std::string());
     return omniflow::Status::ok();
   }
 
  private:
   std::optional<mapping::OccupancyMapper> mapper_;
+  std::optional<mapping::OccupancyMapper> full_mapper_;  ///< Every keyframe, when windowed.
   bool published_ = false;
   std::uint64_t sets_ = 0, missed_sets_ = 0, hits_ = 0;
   std::optional<std::uint64_t> last_channel_sequence_;
   omniflow::Input<omniflow::PointSet> points_in_;
-  omniflow::Output<omniflow::OccupancyGrid> grid_out_;
+  omniflow::Output<omniflow::OccupancyGrid> grid_out_, full_grid_out_;
 };
 
 }  // namespace

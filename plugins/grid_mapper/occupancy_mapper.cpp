@@ -29,6 +29,10 @@ OccupancyMapper::OccupancyMapper(const MapperSettings& settings) : settings_(set
   require(settings.min_height_m < settings.max_height_m,
           "min_height_m must be below max_height_m (the band of heights that block the robot)");
   require(settings.max_range_m > 0.0, "max_range_m must be positive");
+  require(settings.floor_tolerance_m >= 0.0, "floor_tolerance_m must not be negative");
+  require(settings.carve_margin_m >= 0.0 && settings.carve_margin_fraction >= 0.0 &&
+              settings.carve_margin_fraction < 1.0,
+          "carve_margin_m must not be negative and carve_margin_fraction must lie in [0, 1)");
   require(settings.hit_log_odds > 0.0, "hit_log_odds must be positive");
   require(settings.miss_log_odds < 0.0, "miss_log_odds must be negative");
   require(settings.free_log_odds < settings.blocked_log_odds,
@@ -107,10 +111,13 @@ void OccupancyMapper::cover(CellIndex low, CellIndex high) {
   height_ = static_cast<std::int32_t>(new_height);
 }
 
-// For each point: floor points (below the band) are seen across free floor, so the ray and
-// the point's own cell are free evidence; a point in the band is a hit in its cell, the cells
-// before it free; a point above the band frees only the cells where its ray is still below the
-// band's top (beyond, the ray passes over what the robot would hit).
+// For each point: a point in the band is a hit in its cell; the cells its ray crossed on the
+// way are free, up to the carve margin before the point (the point's depth and the keyframe's
+// pose are uncertain: a point that lands a few centimetres behind the surface it lies on would
+// otherwise free that surface's cell). A floor point (below the band) frees its ray the same
+// way; a point too far below the floor is a depth error and counts for nothing. A point above
+// the band frees only the part of its ray still below the band's top (beyond, the ray passes
+// over whatever the robot would hit).
 void OccupancyMapper::collect(const Point3& viewpoint, std::span<const Point3> points,
                               std::vector<CellEvidence>& out, std::size_t& hit_count) const {
   const double resolution = settings_.resolution_m;
@@ -121,18 +128,27 @@ void OccupancyMapper::collect(const Point3& viewpoint, std::span<const Point3> p
     const double dx = px - vx, dz = pz - vz;
     const double range = std::hypot(dx, dz);
     if (range > settings_.max_range_m) continue;
+    if (height < -settings_.floor_tolerance_m) continue;
     const bool floor = height < settings_.min_height_m;
     const bool hit = !floor && height <= settings_.max_height_m;
-    // The part of the ray (t in [0, 1]) that stays within the band's top.
-    double t_end = 1.0;
-    if (height > settings_.max_height_m) {
-      t_end = view_height >= settings_.max_height_m
-                  ? 0.0
-                  : (settings_.max_height_m - view_height) / (height - view_height);
-    }
-    // Cells along the ray in order (Amanatides and Woo's traversal).
-    CellIndex cell = cell_of(vx, vz);
     const CellIndex last = cell_of(px, pz);
+    if (hit) {
+      out.push_back({last, 1, 0});
+      ++hit_count;
+    }
+    // The part of the ray (t in [0, 1]) that is free evidence: short of the margin, and within
+    // the band's top.
+    const double margin = settings_.carve_margin_m + settings_.carve_margin_fraction * range;
+    double t_end = range > margin ? (range - margin) / range : 0.0;
+    if (height > settings_.max_height_m) {
+      t_end =
+          std::min(t_end, view_height >= settings_.max_height_m
+                              ? 0.0
+                              : (settings_.max_height_m - view_height) / (height - view_height));
+    }
+    if (t_end <= 0.0) continue;
+    // Cells along the ray in order (Amanatides and Woo's traversal), up to t_end.
+    CellIndex cell = cell_of(vx, vz);
     check_size({std::min(cell.h, last.h), std::min(cell.v, last.v)},
                {std::max(cell.h, last.h), std::max(cell.v, last.v)});
     const int step_h = dx > 0 ? 1 : -1, step_v = dz > 0 ? 1 : -1;
@@ -144,16 +160,10 @@ void OccupancyMapper::collect(const Point3& viewpoint, std::span<const Point3> p
     double t_enter = 0.0;
     const std::int64_t max_steps = std::abs(static_cast<std::int64_t>(last.h) - cell.h) +
                                    std::abs(static_cast<std::int64_t>(last.v) - cell.v) + 1;
-    for (std::int64_t step = 0; step < max_steps; ++step) {
-      const bool at_point = cell == last;
-      if (t_enter >= t_end) break;
-      if (at_point) {
-        // A point in the band is a hit; the floor, or the ray's low end under a high point, is
-        // free.
-        out.push_back(hit ? CellEvidence{cell, 1, 0} : CellEvidence{cell, 0, 1});
-        hit_count += hit ? 1 : 0;
-        break;
-      }
+    for (std::int64_t step = 0; step < max_steps && t_enter < t_end; ++step) {
+      // A cell the ray leaves beyond t_end is only partly crossed: the margin covers it.
+      const double t_leave = std::min(next_h, next_v);
+      if (t_leave > t_end) break;
       out.push_back({cell, 0, 1});
       if (next_h < next_v) {
         t_enter = next_h;
@@ -178,6 +188,12 @@ void OccupancyMapper::collect(const Point3& viewpoint, std::span<const Point3> p
     }
   }
   out.resize(kept);
+  // Within one keyframe, a cell that holds points is not also free: the rays that cross it on
+  // their way to points just behind (the same surface, its depth a little long) say nothing
+  // against it. Across keyframes the evidence still adds up.
+  for (CellEvidence& e : out) {
+    if (e.hits > 0) e.misses = 0;
+  }
 }
 
 void OccupancyMapper::apply(const std::vector<CellEvidence>& evidence, int sign) {
@@ -217,6 +233,16 @@ std::size_t OccupancyMapper::integrate(std::uint32_t keyframe_id, const Point3& 
     apply(evidence, +1);
     contributions_.emplace(keyframe_id, std::move(evidence));
     points_integrated_ += points.size();
+  }
+  if (settings_.window_keyframes > 0) {
+    // The newest keyframe sets the window; the map is ordered by index, so the oldest go first.
+    const std::uint32_t newest = contributions_.rbegin()->first;
+    while (!contributions_.empty() &&
+           newest - contributions_.begin()->first >= settings_.window_keyframes) {
+      apply(contributions_.begin()->second, -1);
+      contributions_.erase(contributions_.begin());
+      ++forgotten_;
+    }
   }
   return hit_count;
 }

@@ -23,16 +23,25 @@ enum class MapRule : std::uint8_t {
 
 struct MapperSettings final {
   MapRule rule = MapRule::kEvidence;
-  double resolution_m = 0.1;      ///< H = V of eq. 5, metres.
-  double min_height_m = 0.05;     ///< Points lower than this above the floor are floor.
-  double max_height_m = 0.5;      ///< Points higher than this pass over the robot.
-  double max_range_m = 6.0;       ///< Points farther from their viewpoint are left out.
+  double resolution_m = 0.1;   ///< H = V of eq. 5, metres.
+  double min_height_m = 0.05;  ///< Points lower than this above the floor are floor.
+  double max_height_m = 0.5;   ///< Points higher than this pass over the robot.
+  double max_range_m = 6.0;    ///< Points farther from their viewpoint are left out.
+  /// Points this far below the floor are depth errors, left out (not floor evidence).
+  double floor_tolerance_m = 0.05;
+  /// A ray is free evidence only up to this ground distance before its point, plus
+  /// `carve_margin_fraction` of its range: the point's position is uncertain along the ray.
+  double carve_margin_m = 0.15;
+  double carve_margin_fraction = 0.05;
   int blocked_count = 3;          ///< T1 of the paper's rule: blocked when hits > T1.
   double hit_log_odds = 0.85;     ///< Evidence of one point in a cell.
   double miss_log_odds = -0.2;    ///< Evidence of one ray through a cell.
   double blocked_log_odds = 2.0;  ///< Evidence at or above this: blocked.
   double free_log_odds = -0.6;    ///< Evidence at or below this: free.
   double growth_margin_m = 2.0;   ///< The grid grows by at least this much when it must.
+  /// Only the newest this many keyframes (by index) count; 0: all of them. VO drifts, so
+  /// what it mapped long ago is in a frame the current pose has left.
+  std::uint32_t window_keyframes = 0;
   /// Extents the grid covers from the start (world frame); empty when max <= min. The planner can
   /// plan only to goals inside the grid, so a graph gives the building's footprint here.
   double initial_min_x_m = 0.0, initial_min_z_m = 0.0;
@@ -76,6 +85,7 @@ class OccupancyMapper final {
   std::int32_t width_cells() const { return width_; }
   std::int32_t height_cells() const { return height_; }
   std::size_t keyframes() const { return contributions_.size(); }
+  std::size_t keyframes_forgotten() const { return forgotten_; }
   std::size_t points_integrated() const { return points_integrated_; }
   const MapperSettings& settings() const { return settings_; }
 
@@ -97,6 +107,7 @@ class OccupancyMapper final {
   std::vector<std::uint32_t> hits_, misses_;
   std::map<std::uint32_t, std::vector<CellEvidence>> contributions_;
   std::size_t points_integrated_ = 0;
+  std::size_t forgotten_ = 0;
 };
 
 }  // namespace omniflow::grid_mapping

@@ -111,7 +111,7 @@ TEST_CASE("a recorded vision run replays bit for bit, and a changed mapper param
   CHECK(omniflow::testing::run_cli("replay " + log.string() + " --verify", output) == 0);
   CHECK(output.find(" 0 differ") != std::string::npos);
   CHECK(omniflow::testing::run_cli(
-            "replay " + log.string() + " --verify --set mapper.miss_log_odds=-0.25", output) == 6);
+            "replay " + log.string() + " --verify --set mapper.carve_margin_m=0", output) == 6);
   CHECK(output.find("first divergence: node 'mapper', port 'grid'") != std::string::npos);
   std::filesystem::remove_all(dir);
 }

@@ -97,13 +97,16 @@ TEST_CASE("Only points within the height band are obstacles") {
   CHECK(short_range.evidence(short_range.cell_of(2.05, 0.05)).hits == 0);
 }
 
-TEST_CASE("Rays carve free space up to the point, and under a high point only while low") {
+TEST_CASE(
+    "Rays carve free space up to the margin before the point, under a high point only while low") {
   MapperSettings s;
   s.resolution_m = 0.1;
   s.hit_log_odds = 0.85;
   s.miss_log_odds = -0.2;
   s.blocked_log_odds = 2.0;
   s.free_log_odds = -0.6;
+  s.carve_margin_m = 0.0;
+  s.carve_margin_fraction = 0.0;
   OccupancyMapper mapper(s);
   const Point3 viewpoint = at(0.05, 0.05, 0.3);
   const std::vector<Point3> wall{at(1.05, 0.05, 0.2)};  // ten cells east, same row
@@ -123,20 +126,90 @@ TEST_CASE("Rays carve free space up to the point, and under a high point only wh
   CHECK(mapper.classify({10, 0}) == OccupancyGrid::kBlocked);  // 3 x 0.85 >= 2
   CHECK(mapper.classify({0, 5}) == OccupancyGrid::kUnknown);   // never seen
 
+  // The margin: 0.15 m + 5 % of the 1 m range leaves the ray's last 0.2 m alone, so the cells
+  // left by x = 0.85 (0 to 7) are free evidence and 8 and 9 are not.
+  MapperSettings with_margin = s;
+  with_margin.carve_margin_m = 0.15;
+  with_margin.carve_margin_fraction = 0.05;
+  OccupancyMapper margin(with_margin);
+  margin.integrate(0, viewpoint, wall);
+  for (int h = 0; h < 8; ++h)
+    CHECK(margin.evidence({h, 0}).misses == 1);
+  CHECK(margin.evidence({8, 0}).misses == 0);
+  CHECK(margin.evidence({9, 0}).misses == 0);
+  CHECK(margin.evidence({10, 0}).hits == 1);
+  // A margin longer than the ray: the point is a hit, and nothing is freed.
+  with_margin.carve_margin_m = 2.0;
+  OccupancyMapper long_margin(with_margin);
+  long_margin.integrate(0, viewpoint, wall);
+  CHECK(long_margin.evidence({0, 0}).misses == 0);
+  CHECK(long_margin.evidence({10, 0}).hits == 1);
+
   // A point 3 m up and 2.7 m away: the ray leaves the band (0.5 m) at t = 0.2 / 2.7, 0.2 m
-  // out, so cells 0 to 2 (entered at t = 0, 0.019, 0.056) are free evidence and no others.
+  // out, so cells 0 and 1 (left at x = 0.1 and 0.2) are free evidence and no others: cell 2
+  // is only partly crossed below the band's top.
   OccupancyMapper high(s);
   high.integrate(0, viewpoint, std::vector<Point3>{at(2.75, 0.05, 3.0)});
   CHECK(high.evidence({0, 0}).misses == 1);
-  CHECK(high.evidence({2, 0}).misses == 1);
-  CHECK(high.evidence({3, 0}).misses == 0);
+  CHECK(high.evidence({1, 0}).misses == 1);
+  CHECK(high.evidence({2, 0}).misses == 0);
   CHECK(high.evidence({27, 0}).hits == 0);
+}
+
+TEST_CASE(
+    "A surface seen a little long keeps its cell: margin, and hits before misses within a "
+    "keyframe") {
+  MapperSettings s;  // the defaults: margin 0.15 m + 5 %
+  const Point3 viewpoint = at(0.05, 0.05, 0.3);
+  // A wall in cell 10 (x 1.0-1.1), its points spread in depth by +-0.12 m, as VO's are.
+  std::vector<Point3> wall;
+  for (double x : {1.0, 1.03, 1.05, 1.08, 1.12, 1.15, 1.17, 1.2})
+    wall.push_back(at(x, 0.05, 0.2));
+  OccupancyMapper mapper(s);
+  for (std::uint32_t k = 0; k < 3; ++k)
+    mapper.integrate(k, viewpoint, wall);
+  CHECK(mapper.evidence({10, 0}).misses == 0);
+  CHECK(mapper.classify({10, 0}) == OccupancyGrid::kBlocked);
+  CHECK(mapper.classify({11, 0}) == OccupancyGrid::kBlocked);
+  CHECK(mapper.classify({5, 0}) == OccupancyGrid::kFree);
+  // Without the margin, the points behind cell 10 free it as often as they hit it.
+  s.carve_margin_m = 0.0;
+  s.carve_margin_fraction = 0.0;
+  OccupancyMapper bare(s);
+  for (std::uint32_t k = 0; k < 3; ++k)
+    bare.integrate(k, viewpoint, wall);
+  CHECK(bare.evidence({10, 0}).hits == 12);   // four points a keyframe
+  CHECK(bare.evidence({10, 0}).misses == 0);  // a keyframe's own hits outweigh its misses
+  // From another keyframe, a ray through cell 10 to a point beyond does count against it.
+  bare.integrate(9, viewpoint, std::vector<Point3>{at(1.55, 0.05, 0.2)});
+  CHECK(bare.evidence({10, 0}).misses == 1);
+}
+
+TEST_CASE("A point far below the floor is a depth error, not free floor") {
+  MapperSettings s;
+  s.carve_margin_m = 0.0;
+  s.carve_margin_fraction = 0.0;
+  const Point3 viewpoint = at(0.05, 0.05, 0.3);
+  OccupancyMapper mapper(s);
+  // On the floor within 5 cm: the ray is free evidence.
+  mapper.integrate(0, viewpoint, std::vector<Point3>{at(1.05, 0.05, -0.04)});
+  CHECK(mapper.evidence({5, 0}).misses == 1);
+  // 6 cm below it: nothing at all.
+  mapper.integrate(1, viewpoint, std::vector<Point3>{at(1.05, 0.05, -0.06)});
+  CHECK(mapper.evidence({5, 0}).misses == 1);
+  CHECK(mapper.keyframes() == 2);
+  s.floor_tolerance_m = 0.1;
+  OccupancyMapper tolerant(s);
+  tolerant.integrate(1, viewpoint, std::vector<Point3>{at(1.05, 0.05, -0.06)});
+  CHECK(tolerant.evidence({5, 0}).misses == 1);
 }
 
 TEST_CASE("A ray visits a 4-connected chain of cells from its viewpoint to its point") {
   MapperSettings s;
   s.resolution_m = 0.1;
   s.max_range_m = 100.0;
+  s.carve_margin_m = 0.0;  // the whole ray: this is about the traversal
+  s.carve_margin_fraction = 0.0;
   std::mt19937 random(3);
   std::uniform_real_distribution<double> coordinate(-3.0, 3.0);
   for (int trial = 0; trial < 300; ++trial) {
@@ -243,4 +316,44 @@ TEST_CASE("Settings that cannot make a map are refused, and so is a point from f
   OccupancyMapper tolerant(MapperSettings{});
   const float nan = std::nanf("");
   CHECK(tolerant.integrate(0, at(0, 0, 0.3), std::vector<Point3>{{nan, 0.0F, 1.0F}}) == 0);
+}
+
+TEST_CASE("A window of keyframes forgets the oldest exactly") {
+  MapperSettings s;
+  s.window_keyframes = 2;
+  OccupancyMapper windowed(s);
+  s.window_keyframes = 0;
+  OccupancyMapper everything(s);
+  const Point3 viewpoint = at(0.05, 0.05, 0.3);
+  // Keyframe k sees a point in cell (10 + k, 0).
+  for (std::uint32_t k = 0; k < 4; ++k) {
+    const std::vector<Point3> point{at(1.05 + 0.1 * k, 0.05, 0.2)};
+    windowed.integrate(k, viewpoint, point);
+    everything.integrate(k, viewpoint, point);
+  }
+  CHECK(windowed.keyframes() == 2);
+  CHECK(windowed.keyframes_forgotten() == 2);
+  CHECK(everything.keyframes() == 4);
+  CHECK(windowed.evidence({10, 0}).hits == 0);
+  CHECK(windowed.evidence({11, 0}).hits == 0);
+  CHECK(windowed.evidence({12, 0}).hits == 1);
+  CHECK(windowed.evidence({13, 0}).hits == 1);
+  CHECK(everything.evidence({10, 0}).hits == 1);
+  // What is left is what keyframes 2 and 3 alone make: nothing of 0 and 1 remains.
+  MapperSettings fresh_settings;
+  OccupancyMapper fresh(fresh_settings);
+  for (std::uint32_t k = 2; k < 4; ++k)
+    fresh.integrate(k, viewpoint, std::vector<Point3>{at(1.05 + 0.1 * k, 0.05, 0.2)});
+  for (int h = 0; h < 15; ++h) {
+    CHECK(windowed.evidence({h, 0}).hits == fresh.evidence({h, 0}).hits);
+    CHECK(windowed.evidence({h, 0}).misses == fresh.evidence({h, 0}).misses);
+  }
+  // A refreshed old keyframe inside the window replaces itself; one older than the window is
+  // forgotten as soon as it comes.
+  windowed.integrate(3, viewpoint, std::vector<Point3>{at(1.05, 0.05, 0.2)});
+  CHECK(windowed.evidence({13, 0}).hits == 0);
+  CHECK(windowed.evidence({10, 0}).hits == 1);
+  windowed.integrate(0, viewpoint, std::vector<Point3>{at(2.05, 0.05, 0.2)});
+  CHECK(windowed.evidence({20, 0}).hits == 0);
+  CHECK(windowed.keyframes() == 2);
 }

@@ -206,6 +206,8 @@ class Mission final : public omniflow::Node {
     std::int64_t ended_ns = 0;
     std::uint32_t replans = 0;
     omniflow::PathStatus answer = omniflow::PathStatus::kValid;  ///< Why there was no path.
+    /// Where the robot truly stood when the goal ended, from the goal (NaN: no true pose).
+    double true_distance_m = std::numeric_limits<double>::quiet_NaN();
   };
 
   void request(const omniflow::TickContext& context, bool replan) {
@@ -225,6 +227,11 @@ class Mission final : public omniflow::Node {
     Result& result = results_[current_];
     result.outcome = outcome;
     result.ended_ns = now_ns_;
+    // A goal reached by the estimate is only as near in truth as the estimate is right.
+    if (const omniflow::PlanarPose* truth = truth_in_.get(); truth != nullptr) {
+      result.true_distance_m =
+          std::hypot(truth->x_m - goals_[current_].x_m, truth->z_m - goals_[current_].z_m);
+    }
     ++current_;
     requested_ = false;
     if (current_ < goals_.size()) return omniflow::Status::ok();
@@ -331,10 +338,14 @@ class Mission final : public omniflow::Node {
           r.outcome == Outcome::kUnreachable
               ? fmt::format("{} ({})", to_string(r.outcome), path_status_name(r.answer))
               : std::string(to_string(r.outcome));
-      fmt::print("  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s)\n",
-                 k + 1, g.name, g.x_m, g.z_m, outcome,
-                 static_cast<double>(r.ended_ns - r.started_ns) * 1e-9,
-                 static_cast<double>(r.ended_ns) * 1e-9, r.replans);
+      const std::string truly = r.outcome == Outcome::kReached && std::isfinite(r.true_distance_m)
+                                    ? fmt::format(", truly {:.2f} m from it", r.true_distance_m)
+                                    : std::string();
+      fmt::print(
+          "  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s){}\n",
+          k + 1, g.name, g.x_m, g.z_m, outcome,
+          static_cast<double>(r.ended_ns - r.started_ns) * 1e-9,
+          static_cast<double>(r.ended_ns) * 1e-9, r.replans, truly);
     }
     const std::size_t n = tracking_error_.samples();
     if (n > 0) {

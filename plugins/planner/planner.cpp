@@ -23,6 +23,12 @@ constexpr omniflow::ParamDecl kParams[] = {
      "Robot radius r_b: cells within it of an obstacle count as blocked"},
     {"unknown_is_blocked", ParamType::kBool, "", "true", 0, 0, nullptr,
      "Treat cells of unknown occupancy (255) as blocked"},
+    {"goal_tolerance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
+     "A goal in a blocked or inflated cell is moved to the nearest plannable cell within this "
+     "distance (as Nav2's planners' tolerance); 0: such a goal is refused"},
+    {"unknown_near_blocked_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
+     "When unknown cells count as free: those within this distance of a blocked cell count as "
+     "blocked (an obstacle seen from one side goes on behind its face)"},
 };
 
 constexpr omniflow::PortDecl kPorts[] = {
@@ -70,6 +76,8 @@ class Planner final : public omniflow::Node {
     }
     inflation_radius_m_ = p.get_double("inflation_radius_m");
     unknown_is_blocked_ = p.get_bool("unknown_is_blocked");
+    unknown_near_blocked_m_ = p.get_double("unknown_near_blocked_m");
+    goal_tolerance_m_ = p.get_double("goal_tolerance_m");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
     goal_in_ = context.input<omniflow::PlanarPose>("goal");
@@ -98,7 +106,9 @@ class Planner final : public omniflow::Node {
     // The search state is rebuilt only when a new map arrives (the map is the slow input).
     if (grid_in_.fresh() || !search_) rebuild(*grid);
     const planning::Cell robot_cell = cell_of(*grid, pose->x_m, pose->z_m);
-    const planning::Cell target = cell_of(*grid, goal->x_m, goal->z_m);
+    planning::Cell target = cell_of(*grid, goal->x_m, goal->z_m);
+    if (grid_.inside(target) && grid_.blocked(target) && goal_tolerance_m_ > 0.0)
+      target = nearest_free(target, goal_tolerance_m_ / grid->resolution_m);
     // A robot inside the inflation (pushed there, or a map that grew an obstacle beside it)
     // first leaves it by the shortest way through cells that are really free, as Nav2's
     // planners do; only a start in an obstacle itself is refused.
@@ -146,6 +156,27 @@ class Planner final : public omniflow::Node {
   static planning::Cell cell_of(const omniflow::OccupancyGrid& grid, double x, double z) {
     return {static_cast<int>(std::floor((x - grid.origin_x_m) / grid.resolution_m)),
             static_cast<int>(std::floor((z - grid.origin_z_m) / grid.resolution_m))};
+  }
+
+  /// The free cell of grid_ nearest to `goal` within `radius` cells (ties: the first in row
+  /// order, so the choice is deterministic), or `goal` itself when there is none.
+  planning::Cell nearest_free(planning::Cell goal, double radius) const {
+    const int reach = static_cast<int>(std::floor(radius));
+    planning::Cell best = goal;
+    double best_squared = radius * radius + 1e-9;
+    bool found = false;
+    for (int dy = -reach; dy <= reach; ++dy) {
+      for (int dx = -reach; dx <= reach; ++dx) {
+        const planning::Cell c{goal.x + dx, goal.y + dy};
+        const double squared = static_cast<double>(dx * dx + dy * dy);
+        if (!grid_.free(c) || squared > best_squared || (found && squared == best_squared))
+          continue;
+        best = c;
+        best_squared = squared;
+        found = true;
+      }
+    }
+    return best;
   }
 
   /// Breadth-first, 8-connected without corner cutting, over cells free before inflation, from
@@ -197,6 +228,16 @@ class Planner final : public omniflow::Node {
         grid.set_blocked({c, r}, blocked);
       }
     }
+    if (!unknown_is_blocked_ && unknown_near_blocked_m_ > 0.0) {
+      // A mapped face of a rack is seen from the aisle; its inside never is. Planning through
+      // that unknown as free cuts the rack's corners, into what the camera has not yet seen.
+      const planning::Grid near =
+          planning::inflate(grid, unknown_near_blocked_m_ / map.resolution_m);
+      for (std::size_t i = 0; i < grid.cell_count(); ++i) {
+        if (map.cells[i] == omniflow::OccupancyGrid::kUnknown && near.blocked(grid.cell(i)))
+          grid.set_blocked(grid.cell(i), true);
+      }
+    }
     search_.reset();
     grid_ = planning::inflate(grid, inflation_radius_m_ / map.resolution_m);
     raw_ = std::move(grid);
@@ -207,6 +248,8 @@ class Planner final : public omniflow::Node {
   planning::Connectivity connectivity_ = planning::Connectivity::kEight;
   double inflation_radius_m_ = 0.0;
   bool unknown_is_blocked_ = true;
+  double unknown_near_blocked_m_ = 0.0;
+  double goal_tolerance_m_ = 0.0;
   planning::Grid grid_, raw_;  ///< Inflated (searched) and as mapped.
   std::vector<planning::Cell> escape_, queue_;
   std::vector<std::int64_t> parent_;

@@ -121,3 +121,60 @@ TEST_CASE("jps on a 4-connected grid is refused at configure") {
       with_rows(graph("x_m: 0.05", "x_m: 0.95", "algorithm: jps, connectivity: 4")));
   CHECK_THAT(outcome.error, Catch::Contains("jps is defined here for 8-connected grids"));
 }
+
+TEST_CASE("unknown cells just behind a mapped obstacle count as blocked when asked") {
+  // Row 0 is the aisle, seen free; a rack's face is mapped in row 1 (columns 0-5), the rack's
+  // inside unknown behind it. The goal is beyond the rack: unknown-as-free turns round the
+  // face's end and straight back behind it; with 0.25 m of unknown behind an obstacle blocked,
+  // the path keeps 2.5 cells from the face.
+  const std::string rows = "........../######..../uuuuuuuuuu/uuuuuuuuuu/uuuuuuuuuu";
+  auto plan = [&](const std::string& extra) {
+    std::string yaml =
+        graph("x_m: 0.05, z_m: 0.05", "x_m: 0.25, z_m: 0.45", "unknown_is_blocked: false" + extra);
+    const auto at = yaml.find("rows: \"");
+    yaml.replace(at + 7, yaml.find('"', at + 7) - at - 7, rows);
+    const auto outcome = omniflow::testing::run_graph(yaml);
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").back();
+  };
+  const auto crosses_behind_face = [](const omniflow::Path& path) {
+    for (const auto& w : path.waypoints) {
+      const int column = static_cast<int>(std::floor(w.x_m / 0.1));
+      const int row = static_cast<int>(std::floor(w.z_m / 0.1));
+      if (row >= 2 && row <= 3 && column <= 5) return true;
+    }
+    return false;
+  };
+  const omniflow::Path free_unknown = plan("");
+  REQUIRE(free_unknown.status == omniflow::PathStatus::kValid);
+  CHECK(crosses_behind_face(free_unknown));
+  const omniflow::Path shadowed = plan(", unknown_near_blocked_m: 0.25");
+  REQUIRE(shadowed.status == omniflow::PathStatus::kValid);
+  CHECK_FALSE(crosses_behind_face(shadowed));
+  CHECK(shadowed.length_m > free_unknown.length_m);
+}
+
+TEST_CASE("a goal in an obstacle moves to the nearest plannable cell within the tolerance") {
+  auto plan = [](const std::string& goal, const std::string& extra) {
+    const auto outcome =
+        omniflow::testing::run_graph(with_rows(graph("x_m: 0.05, z_m: 0.05", goal, extra)));
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").back();
+  };
+  // In the wall (column 5, row 1): refused without a tolerance.
+  CHECK(plan("x_m: 0.55, z_m: 0.15", "").status == omniflow::PathStatus::kGoalBlocked);
+  // With 0.1 m, the nearest free cell is a neighbour; the first in row order is west of it
+  // (4, 1), as near as (6, 1) and (5, 0) is blocked.
+  const omniflow::Path moved = plan("x_m: 0.55, z_m: 0.15", "goal_tolerance_m: 0.1");
+  REQUIRE(moved.status == omniflow::PathStatus::kValid);
+  CHECK(moved.waypoints.back().x_m == Approx(0.45));
+  CHECK(moved.waypoints.back().z_m == Approx(0.15));
+  // Inflated by 0.1 m the free cells are two columns away: out of a 0.15 m tolerance.
+  CHECK(plan("x_m: 0.55, z_m: 0.15", "goal_tolerance_m: 0.15, inflation_radius_m: 0.1").status ==
+        omniflow::PathStatus::kGoalBlocked);
+  // A goal that is free is never moved.
+  const omniflow::Path kept = plan("x_m: 0.25, z_m: 0.35", "goal_tolerance_m: 1.0");
+  REQUIRE(kept.status == omniflow::PathStatus::kValid);
+  CHECK(kept.waypoints.back().x_m == Approx(0.25));
+  CHECK(kept.waypoints.back().z_m == Approx(0.35));
+}

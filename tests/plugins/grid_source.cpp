@@ -1,5 +1,5 @@
-// Test fixture: publishes an occupancy grid drawn in a parameter ('#' blocked, '.' free, rows
-// separated by '/', the first row at z = origin).
+// Test fixture: publishes an occupancy grid drawn in a parameter ('#' blocked, '.' free, 'u'
+// unknown, rows separated by '/', the first row at z = origin).
 #include <string>
 
 #include "omniflow/plugin.hpp"
@@ -34,8 +34,9 @@ class GridSource final : public omniflow::Node {
       if (grid_.width_cells == 0) grid_.width_cells = static_cast<std::uint32_t>(row.size());
       if (row.size() != grid_.width_cells) return omniflow::Status::error("rows differ in length");
       for (char c : row)
-        grid_.cells.push_back(c == '#' ? omniflow::OccupancyGrid::kBlocked
-                                       : omniflow::OccupancyGrid::kFree);
+        grid_.cells.push_back(c == '#'   ? omniflow::OccupancyGrid::kBlocked
+                              : c == 'u' ? omniflow::OccupancyGrid::kUnknown
+                                         : omniflow::OccupancyGrid::kFree);
       ++grid_.height_cells;
       start = end + 1;
     }
