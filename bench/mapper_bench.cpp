@@ -115,6 +115,12 @@ int main(int argc, char** argv) {
       c.settings.carve_margin_m = 0.0;
       c.settings.carve_margin_fraction = 0.0;
       cases.push_back(c);
+      c.name = "no carve margin, no keyframe_hits_first (the textbook ray model)";
+      c.settings.keyframe_hits_first = false;
+      cases.push_back(c);
+      Case d{"keyframe_hits_first false", base};
+      d.settings.keyframe_hits_first = false;
+      cases.push_back(d);
     }
     for (double height : {0.1, 0.15}) {
       Case c{fmt::format("min_height_m {}", height), base};

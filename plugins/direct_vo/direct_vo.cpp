@@ -163,6 +163,14 @@ class DirectVoNode final : public omniflow::Node {
           fmt::format("min_inverse_depth ({}) must be below max_inverse_depth ({})",
                       settings_.min_inverse_depth, settings_.max_inverse_depth));
     }
+    if (settings_.point_count < 3 * settings_.min_inliers) {
+      // A quarter turn takes a third of the points out of view and the outlier test some more:
+      // below this, every turn in place would lose track (tested at point_count 100).
+      return omniflow::Status::error(fmt::format(
+          "point_count ({}) must be at least 3 x min_inliers ({}): lower min_inliers to {} or "
+          "below to select so few points",
+          settings_.point_count, settings_.min_inliers, settings_.point_count / 3));
+    }
     lost_is_failure_ = p.get_bool("lost_is_failure");
     points_every_frames_ = static_cast<std::uint64_t>(p.get_int("keyframe_points_every_frames"));
     origin_ = {p.get_double("origin_x_m"), p.get_double("origin_z_m"),

@@ -347,6 +347,53 @@ std::vector<omniflow::evaluation::StampedPose> to_trajectory(
 }
 }  // namespace
 
+TEST_CASE("the declared ranges' edges track a straight drive and a turn") {
+  // pyramid_levels 1..6, point_count 100..20000, block_px 4..512: each edge of the node's declared
+  // range must still give a VO that initialises, tracks and stays metric, not only run.
+  struct Edge {
+    const char* name;
+    int pyramid_levels, point_count, block_px, min_inliers;
+  };
+  // point_count 100 needs min_inliers at most a third of it (the node refuses more, see below).
+  const Edge edge =
+      GENERATE(Edge{"pyramid_levels 1", 1, 2000, 32, 60}, Edge{"pyramid_levels 6", 6, 2000, 32, 60},
+               Edge{"point_count 100", 4, 100, 32, 33}, Edge{"point_count 20000", 4, 20000, 32, 60},
+               Edge{"block_px 4", 4, 2000, 4, 60}, Edge{"block_px 512", 4, 2000, 512, 60});
+  INFO(edge.name);
+  Camera camera;
+  vo::Settings s = settings();
+  s.planar_motion = true;
+  s.pyramid_levels = edge.pyramid_levels;
+  s.point_count = edge.point_count;
+  s.block_px = edge.block_px;
+  s.min_inliers = edge.min_inliers;
+  vo::GroundPose pose{3.0, 5.25, 0.0};
+  const vo::GroundPose start = pose;
+  vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+  vo::FrameResult last;
+  int lost = 0, with_pose = 0;
+  for (int i = 0; i < 240; ++i) {  // 1.5 m at 0.5 m/s, then a quarter turn in place at 1 rad/s
+    if (i < 180) {
+      pose.x_m = start.x_m + 0.5 * i / 60.0;
+    } else {
+      pose.theta_rad = (i - 179) / 60.0;
+    }
+    last = odometry.process(camera.render(pose).data(), 640, &pose);
+    lost += last.state == omniflow::VisualOdometryState::kLost ? 1 : 0;
+    with_pose += last.pose_valid ? 1 : 0;
+  }
+  INFO(
+      fmt::format("{} frames with a pose, {} lost; end ({:.3f}, {:.3f}, {:.3f}) against ({:.3f}, "
+                  "{:.3f}, {:.3f})",
+                  with_pose, lost, last.robot.x_m, last.robot.z_m, last.robot.theta_rad, pose.x_m,
+                  pose.z_m, pose.theta_rad));
+  REQUIRE(last.pose_valid);
+  CHECK(lost == 0);
+  CHECK(with_pose > 120);
+  CHECK(std::hypot(last.robot.x_m - pose.x_m, last.robot.z_m - pose.z_m) < 0.06);
+  CHECK(std::abs(last.robot.theta_rad - pose.theta_rad) < 0.02);
+}
+
 TEST_CASE("the warehouse tour's VO: metres, no loss, bit-identical with 1 and 4 threads") {
   const std::filesystem::path graph =
       std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/vo_warehouse_sim.yaml";
@@ -416,6 +463,16 @@ connections:
 )");
   CHECK(refused.error.find("min_inverse_depth (0.5) must be below max_inverse_depth (0.2)") !=
         std::string::npos);
+  const auto too_few = omniflow::testing::run_graph(R"(
+scheduler: {base_rate_hz: 100, duration_s: 0.2}
+nodes:
+  - {name: camera, plugin: synthetic_camera, rate_hz: 10}
+  - {name: vo, plugin: direct_vo, trigger: image, deadline_s: 0, params: {point_count: 100}}
+connections:
+  - camera.image -> vo.image
+)");
+  CHECK(too_few.error.find("point_count (100) must be at least 3 x min_inliers (60): lower "
+                           "min_inliers to 33") != std::string::npos);
 }
 
 namespace {

@@ -35,6 +35,9 @@ constexpr omniflow::ParamDecl kParams[] = {
      "carve_margin_fraction of its range (evidence rule)"},
     {"carve_margin_fraction", ParamType::kDouble, "", "0.05", 0, 0.99, nullptr,
      "The part of a ray's range before its point that is not free evidence (see carve_margin_m)"},
+    {"keyframe_hits_first", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "Within one keyframe, a cell that holds points takes none of that keyframe's misses (the "
+     "rays through it to points just behind are the same surface; evidence rule)"},
     {"blocked_count", ParamType::kInt, "", "3", 0, 1e9, nullptr,
      "T1 of the paper's rule: a cell holding more points than this is blocked"},
     {"hit_log_odds", ParamType::kDouble, "", "0.85", 1e-6, 100, nullptr,
@@ -84,6 +87,7 @@ class GridMapperNode final : public omniflow::Node {
     s.floor_tolerance_m = p.get_double("floor_tolerance_m");
     s.carve_margin_m = p.get_double("carve_margin_m");
     s.carve_margin_fraction = p.get_double("carve_margin_fraction");
+    s.keyframe_hits_first = p.get_bool("keyframe_hits_first");
     s.blocked_count = static_cast<int>(p.get_int("blocked_count"));
     s.hit_log_odds = p.get_double("hit_log_odds");
     s.miss_log_odds = p.get_double("miss_log_odds");

@@ -191,8 +191,10 @@ void OccupancyMapper::collect(const Point3& viewpoint, std::span<const Point3> p
   // Within one keyframe, a cell that holds points is not also free: the rays that cross it on
   // their way to points just behind (the same surface, its depth a little long) say nothing
   // against it. Across keyframes the evidence still adds up.
-  for (CellEvidence& e : out) {
-    if (e.hits > 0) e.misses = 0;
+  if (settings_.keyframe_hits_first) {
+    for (CellEvidence& e : out) {
+      if (e.hits > 0) e.misses = 0;
+    }
   }
 }
 

@@ -33,6 +33,8 @@ struct MapperSettings final {
   /// `carve_margin_fraction` of its range: the point's position is uncertain along the ray.
   double carve_margin_m = 0.15;
   double carve_margin_fraction = 0.05;
+  /// Within one keyframe, a cell that holds points takes none of that keyframe's misses.
+  bool keyframe_hits_first = true;
   int blocked_count = 3;          ///< T1 of the paper's rule: blocked when hits > T1.
   double hit_log_odds = 0.85;     ///< Evidence of one point in a cell.
   double miss_log_odds = -0.2;    ///< Evidence of one ray through a cell.

@@ -2,6 +2,7 @@
 // a grid before VO's first keyframe, free space where the robot drove, keyframes refreshed and
 // replaced rather than added twice, and bit-identical grids whatever the thread count.
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 
@@ -114,4 +115,34 @@ TEST_CASE("a recorded vision run replays bit for bit, and a changed mapper param
             "replay " + log.string() + " --verify --set mapper.carve_margin_m=0", output) == 6);
   CHECK(output.find("first divergence: node 'mapper', port 'grid'") != std::string::npos);
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("the vision tour reaches its first aisle with no collision, on several seeds") {
+#ifdef OMNIFLOW_SANITIZE_BUILD
+  SUCCEED("a minute of the closed loop per seed is ten times slower under ASan: release only");
+#else
+  // The first goal is 8 m from the dock, round a pallet and along a rack it sees only at a
+  // grazing angle: before the mapper kept such faces, every seed drove into it.
+  const std::filesystem::path graph =
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_vision.yaml";
+  const auto dir = omniflow::testing::make_temp_dir("vision-first-aisle");
+  const auto goals = dir / "first_aisle.yaml";
+  {
+    std::ofstream file(goals);
+    file << "goals:\n  - {name: aisle 1, x_m: 10.0, z_m: 5.25}\n";
+  }
+  for (int seed : {1, 2, 7}) {
+    INFO("seed " << seed);
+    std::string output;
+    const int code = omniflow::testing::run_cli(
+        "run -q " + graph.string() + " --set \"mission.report_png=''\" --set mission.goals=" +
+            goals.string() + " --set scheduler.seed=" + std::to_string(seed),
+        output);
+    INFO(output);
+    CHECK(code == 0);  // the mission fails the run on a goal given up or any collision
+    CHECK(output.find("mission: 1 of 1 goals reached") != std::string::npos);
+    CHECK(output.find("collisions: 0") != std::string::npos);
+  }
+  std::filesystem::remove_all(dir);
+#endif
 }

@@ -183,6 +183,13 @@ TEST_CASE(
   // From another keyframe, a ray through cell 10 to a point beyond does count against it.
   bare.integrate(9, viewpoint, std::vector<Point3>{at(1.55, 0.05, 0.2)});
   CHECK(bare.evidence({10, 0}).misses == 1);
+  // The textbook model: the rays to the four points behind cell 10 free it, once a keyframe each.
+  s.keyframe_hits_first = false;
+  OccupancyMapper textbook(s);
+  for (std::uint32_t k = 0; k < 3; ++k)
+    textbook.integrate(k, viewpoint, wall);
+  CHECK(textbook.evidence({10, 0}).hits == 12);
+  CHECK(textbook.evidence({10, 0}).misses == 12);
 }
 
 TEST_CASE("A point far below the floor is a depth error, not free floor") {
