@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <initializer_list>
 #include <map>
 #include <string>
 #include <vector>
@@ -95,21 +96,19 @@ int main(int argc, char** argv) {
   base.initial_max_z_m = 20.0;
   std::vector<Case> cases{{"defaults", base}};
   if (sweep == "all") {
-    for (double range : {2.0, 3.0, 4.0, 8.0}) {
-      Case c{fmt::format("max_range_m {}", range), base};
-      c.settings.max_range_m = range;
-      cases.push_back(c);
-    }
-    for (double margin : {0.0, 0.05, 0.3, 0.5}) {
-      Case c{fmt::format("carve_margin_m {}", margin), base};
-      c.settings.carve_margin_m = margin;
-      cases.push_back(c);
-    }
-    for (double fraction : {0.0, 0.1, 0.2}) {
-      Case c{fmt::format("carve_margin_fraction {}", fraction), base};
-      c.settings.carve_margin_fraction = fraction;
-      cases.push_back(c);
-    }
+    // One parameter changed at a time, over the values given.
+    const auto sweep_double = [&](const char* name, double mapping::MapperSettings::*field,
+                                  std::initializer_list<double> values) {
+      for (double value : values) {
+        Case c{fmt::format("{} {}", name, value), base};
+        c.settings.*field = value;
+        cases.push_back(c);
+      }
+    };
+    sweep_double("max_range_m", &mapping::MapperSettings::max_range_m, {2.0, 3.0, 4.0, 8.0});
+    sweep_double("carve_margin_m", &mapping::MapperSettings::carve_margin_m, {0.0, 0.05, 0.3, 0.5});
+    sweep_double("carve_margin_fraction", &mapping::MapperSettings::carve_margin_fraction,
+                 {0.0, 0.1, 0.2});
     {
       Case c{"no carve margin (the rays free up to their point)", base};
       c.settings.carve_margin_m = 0.0;
@@ -122,31 +121,13 @@ int main(int argc, char** argv) {
       d.settings.keyframe_hits_first = false;
       cases.push_back(d);
     }
-    for (double height : {0.1, 0.15}) {
-      Case c{fmt::format("min_height_m {}", height), base};
-      c.settings.min_height_m = height;
-      cases.push_back(c);
-    }
-    for (double tolerance : {0.02, 0.2, 100.0}) {
-      Case c{fmt::format("floor_tolerance_m {}", tolerance), base};
-      c.settings.floor_tolerance_m = tolerance;
-      cases.push_back(c);
-    }
-    for (double blocked : {0.85, 1.5, 3.0, 5.0}) {
-      Case c{fmt::format("blocked_log_odds {}", blocked), base};
-      c.settings.blocked_log_odds = blocked;
-      cases.push_back(c);
-    }
-    for (double miss : {-0.05, -0.1, -0.4}) {
-      Case c{fmt::format("miss_log_odds {}", miss), base};
-      c.settings.miss_log_odds = miss;
-      cases.push_back(c);
-    }
-    for (double resolution : {0.05, 0.2}) {
-      Case c{fmt::format("resolution_m {}", resolution), base};
-      c.settings.resolution_m = resolution;
-      cases.push_back(c);
-    }
+    sweep_double("min_height_m", &mapping::MapperSettings::min_height_m, {0.1, 0.15});
+    sweep_double("floor_tolerance_m", &mapping::MapperSettings::floor_tolerance_m,
+                 {0.02, 0.2, 100.0});
+    sweep_double("blocked_log_odds", &mapping::MapperSettings::blocked_log_odds,
+                 {0.85, 1.5, 3.0, 5.0});
+    sweep_double("miss_log_odds", &mapping::MapperSettings::miss_log_odds, {-0.05, -0.1, -0.4});
+    sweep_double("resolution_m", &mapping::MapperSettings::resolution_m, {0.05, 0.2});
     for (int t1 : {0, 2, 5, 10, 20}) {
       Case c{fmt::format("paper rule, T1 = {}", t1), base};
       c.settings.rule = mapping::MapRule::kPaperCount;
