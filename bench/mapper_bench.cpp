@@ -12,6 +12,7 @@
 #include <initializer_list>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
@@ -233,43 +234,48 @@ int main(int argc, char** argv) {
             if (blocked(x + dh * t.resolution_m, z + dv * t.resolution_m)) return true;
         return false;
       };
-      std::vector<double> heights, ranges;
-      std::size_t false_cells = 0;
+      // The false cells first, then one pass over the points that fall in them.
+      const bool list = std::getenv("OMNIFLOW_BENCH_FALSE_CELLS") != nullptr;
+      std::map<std::pair<std::int32_t, std::int32_t>, std::vector<std::string>> false_cells;
       const double res = base.resolution_m;
       for (std::int32_t v = 0; v < mapper.height_cells(); ++v)
         for (std::int32_t h = 0; h < mapper.width_cells(); ++h) {
           const mapping::CellIndex cell{mapper.origin().h + h, mapper.origin().v + v};
           if (mapper.classify(cell) != omniflow::OccupancyGrid::kBlocked) continue;
-          const double cx = (cell.h + 0.5) * res, cz = (cell.v + 0.5) * res;
-          if (near_true(cx, cz)) continue;
-          ++false_cells;
-          if (std::getenv("OMNIFLOW_BENCH_FALSE_CELLS") != nullptr) {
-            const auto e = mapper.evidence(cell);
-            fmt::print("  false cell ({:.2f}, {:.2f}): {} hits, {} misses\n", cx, cz, e.hits,
-                       e.misses);
-          }
-          for (const auto& [id, set] : last)
-            for (const auto& p : set->points)
-              if (mapper.cell_of(p.x_m, p.z_m) == cell && -p.y_m >= base.min_height_m &&
-                  -p.y_m <= base.max_height_m) {
-                heights.push_back(-p.y_m);
-                if (std::getenv("OMNIFLOW_BENCH_FALSE_CELLS") != nullptr)
-                  fmt::print(
-                      "    keyframe {} from ({:.2f}, {:.2f}): point ({:.2f}, {:.2f}) at height "
-                      "{:.3f}\n",
-                      id, set->viewpoint.x_m, set->viewpoint.z_m, p.x_m, p.z_m, -p.y_m);
-                ranges.push_back(
-                    std::hypot(p.x_m - set->viewpoint.x_m, p.z_m - set->viewpoint.z_m));
-              }
+          if (near_true((cell.h + 0.5) * res, (cell.v + 0.5) * res)) continue;
+          false_cells[{cell.v, cell.h}];
         }
+      std::vector<double> heights, ranges;
+      for (const auto& [id, set] : last)
+        for (const auto& p : set->points) {
+          if (-p.y_m < base.min_height_m || -p.y_m > base.max_height_m) continue;
+          const mapping::CellIndex cell = mapper.cell_of(p.x_m, p.z_m);
+          const auto found = false_cells.find({cell.v, cell.h});
+          if (found == false_cells.end()) continue;
+          heights.push_back(-p.y_m);
+          ranges.push_back(std::hypot(p.x_m - set->viewpoint.x_m, p.z_m - set->viewpoint.z_m));
+          if (list)
+            found->second.push_back(fmt::format(
+                "    keyframe {} from ({:.2f}, {:.2f}): point ({:.2f}, {:.2f}) at height {:.3f}",
+                id, set->viewpoint.x_m, set->viewpoint.z_m, p.x_m, p.z_m, -p.y_m));
+        }
+      if (list) {
+        for (const auto& [at, points] : false_cells) {
+          const auto e = mapper.evidence({at.second, at.first});
+          fmt::print("  false cell ({:.2f}, {:.2f}): {} hits, {} misses\n", (at.second + 0.5) * res,
+                     (at.first + 0.5) * res, e.hits, e.misses);
+          for (const std::string& line : points)
+            fmt::print("{}\n", line);
+        }
+      }
       auto quantiles = [](std::vector<double> v) {
         if (v.empty()) return std::string("none");
         std::sort(v.begin(), v.end());
         auto q = [&](double f) { return v[static_cast<std::size_t>(f * (v.size() - 1))]; };
         return fmt::format("p10 {:+.3f} p50 {:+.3f} p90 {:+.3f}", q(0.1), q(0.5), q(0.9));
       };
-      fmt::print("false obstacles: {} cells, {} points in them; height {}; range {}\n", false_cells,
-                 heights.size(), quantiles(heights), quantiles(ranges));
+      fmt::print("false obstacles: {} cells, {} points in them; height {}; range {}\n",
+                 false_cells.size(), heights.size(), quantiles(heights), quantiles(ranges));
     }
     fmt::print("point beyond (+) the first true obstacle on its ray, metres, by range:\n");
     double low = 0;

@@ -157,20 +157,16 @@ void OccupancyMapper::collect(const Point3& viewpoint, std::span<const Point3> p
     const double delta_v = dz != 0.0 ? resolution / std::abs(dz) : inf;
     double next_h = dx != 0.0 ? ((cell.h + (dx > 0 ? 1 : 0)) * resolution - vx) / dx : inf;
     double next_v = dz != 0.0 ? ((cell.v + (dz > 0 ? 1 : 0)) * resolution - vz) / dz : inf;
-    double t_enter = 0.0;
     const std::int64_t max_steps = std::abs(static_cast<std::int64_t>(last.h) - cell.h) +
                                    std::abs(static_cast<std::int64_t>(last.v) - cell.v) + 1;
-    for (std::int64_t step = 0; step < max_steps && t_enter < t_end; ++step) {
+    for (std::int64_t step = 0; step < max_steps; ++step) {
       // A cell the ray leaves beyond t_end is only partly crossed: the margin covers it.
-      const double t_leave = std::min(next_h, next_v);
-      if (t_leave > t_end) break;
+      if (std::min(next_h, next_v) > t_end) break;
       out.push_back({cell, 0, 1});
       if (next_h < next_v) {
-        t_enter = next_h;
         next_h += delta_h;
         cell.h += step_h;
       } else {
-        t_enter = next_v;
         next_v += delta_v;
         cell.v += step_v;
       }
