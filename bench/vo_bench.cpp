@@ -107,7 +107,8 @@ struct CaseSettings {
   int max_frames = 0;
   bool planar = true;
   bool floor = true;
-  bool trace = false;  ///< Every frame's state on stderr.
+  bool trace = false;              ///< Every frame's state on stderr.
+  double photometric_noise = 0.0;  ///< VO's sigma_I, grey levels; 0: its default.
 };
 
 struct CaseResult {
@@ -128,6 +129,7 @@ CaseResult run_case(const sim::World& world, const Tour& tour, const CaseSetting
   settings.camera_height_m = camera.height_m;
   settings.planar_motion = c.planar;
   settings.floor_scale = c.floor;
+  if (c.photometric_noise > 0.0) settings.photometric_noise = c.photometric_noise;
   vo::DirectVisualOdometry odometry(settings, camera.width_px, camera.height_px,
                                     {camera.fx_px, camera.fy_px, camera.cx_px, camera.cy_px});
   const auto truth = sample_tour(tour, c.speed, c.omega, 60.0);
@@ -335,6 +337,9 @@ int main(int argc, char** argv) {
   app.add_option("--motion", motion, "Tracking model on the simulated robot: planar | se3")
       ->check(CLI::IsMember({"planar", "se3"}));
   app.add_flag("--trace", base.trace, "Print every frame's state to stderr");
+  app.add_option("--photometric-noise", base.photometric_noise,
+                 "VO's sigma_I (eq. 2), grey levels; 0: its default")
+      ->check(CLI::Range(0.0, 100.0));
   bool no_floor = false;
   app.add_flag("--no-floor", no_floor, "Scale from the wheels alone (no floor-plane measurement)");
   std::string data = std::string(OMNIFLOW_SOURCE_DIR) + "/../shared/data";

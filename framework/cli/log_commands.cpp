@@ -175,18 +175,21 @@ int export_channel(const std::string& file, const std::string& channel_name, boo
       return kExitLogIncomplete;
     }
     const std::vector<cdr::Leaf> leaves = type.flatten(message, false);
-    const double t = static_cast<double>(m.log_time_ns) * 1e-9;
     if (tum) {
-      // TUM: time tx ty tz qx qy qz qw. The ground plane is (x, z) with y down, and theta turns
-      // +x toward +z, which is a rotation of -theta about +y.
+      // TUM: time tx ty tz qx qy qz qw. The time is the pose's own stamp (when it was true),
+      // not when it was published: a VO pose comes out a deadline after its image, and the log
+      // time would pair it with a later ground-truth pose. The ground plane is (x, z) with y
+      // down, and theta turns +x toward +z, which is a rotation of -theta about +y.
       if (planar) {
         const auto& pose = *static_cast<const PlanarPose*>(message);
-        out << fmt::format("{:.9f} {:.9f} 0 {:.9f} 0 {:.9f} 0 {:.9f}\n", t, pose.x_m, pose.z_m,
+        const double stamp = static_cast<double>(pose.header.stamp_ns) * 1e-9;
+        out << fmt::format("{:.9f} {:.9f} 0 {:.9f} 0 {:.9f} 0 {:.9f}\n", stamp, pose.x_m, pose.z_m,
                            std::sin(-pose.theta_rad / 2), std::cos(-pose.theta_rad / 2));
       } else {
         const auto& pose = *static_cast<const Pose3*>(message);
         const auto& q = pose.orientation_wxyz;
-        out << fmt::format("{:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f}\n", t,
+        const double stamp = static_cast<double>(pose.header.stamp_ns) * 1e-9;
+        out << fmt::format("{:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f}\n", stamp,
                            pose.position_m[0], pose.position_m[1], pose.position_m[2], q[1], q[2],
                            q[3], q[0]);
       }

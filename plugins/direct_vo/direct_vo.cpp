@@ -91,6 +91,20 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
     {"map_point_relative_stddev", ParamType::kDouble, "", "0.03", 0.001, 1, nullptr,
      "keyframe_points carries only converged points with sigma / mu at most this (a depth "
      "certain to 3 %: 9 cm at 3 m)"},
+    {"adapt_to_noise", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "T_g rises to 3.5 noise-gradient standard deviations and sigma_I to the noise, as measured "
+     "on each keyframe image (Immerkaer's estimate, with the median)"},
+    {"two_view_initialisation", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "Without wheels: the first motion from matched ORB features (essential matrix), the first "
+     "depths triangulated on it; false: the paper's mu = 1 start only"},
+    {"two_view_min_parallax_rad", ParamType::kDouble, "rad", "0.005", 0.0001, 1, nullptr,
+     "Median ray angle the two views' triangulated features need (pure rotation gives 0)"},
+    {"two_view_max_homography_share", ParamType::kDouble, "", "0.6", 0.05, 1, nullptr,
+     "Two views are refused as a rotation (or a plane) when a homography explains this share of "
+     "the essential matrix's inliers"},
+    {"two_view_max_frames", ParamType::kInt, "", "30", 0, 100000, nullptr,
+     "Without wheels, the paper's start may finish the initialisation only after two views have "
+     "not qualified for this many frames (it may be at rest before: a still camera is tracked)"},
     {"keyframe_points_every_frames", ParamType::kInt, "", "6", 0, 100000, nullptr,
      "Also publish the current keyframe's converged points every this many tracked frames "
      "(same sequence number: a mapper replaces them), so that obstacles ahead are mapped before "
@@ -158,6 +172,11 @@ class DirectVoNode final : public omniflow::Node {
     settings_.camera_height_m = p.get_double("camera_height_m");
     settings_.planar_motion = p.get_bool("planar_motion");
     settings_.map_point_relative_stddev = p.get_double("map_point_relative_stddev");
+    settings_.two_view_initialisation = p.get_bool("two_view_initialisation");
+    settings_.adapt_to_noise = p.get_bool("adapt_to_noise");
+    settings_.two_view_min_parallax_rad = p.get_double("two_view_min_parallax_rad");
+    settings_.two_view_max_homography_share = p.get_double("two_view_max_homography_share");
+    settings_.two_view_max_frames = static_cast<int>(p.get_int("two_view_max_frames"));
     if (settings_.min_inverse_depth >= settings_.max_inverse_depth) {
       return omniflow::Status::error(
           fmt::format("min_inverse_depth ({}) must be below max_inverse_depth ({})",
@@ -190,9 +209,11 @@ class DirectVoNode final : public omniflow::Node {
     fmt::print(
         stderr,
         "direct_vo: {} frames, {} with a pose ({:.1f} %), {} lost, {} keyframes, {} with the "
-        "position from the wheels, last scale correction {:.4f} +- {:.4f}, {} depths restarted\n",
+        "position from the wheels, last scale correction {:.4f} +- {:.4f}, {} depths restarted, {} "
+        "two-view initialisations, image noise {:.2f} grey levels\n",
         frames_, tracked_, frames_ ? 100.0 * tracked_ / frames_ : 0.0, lost_, keyframes_,
-        wheel_assisted_, last_scale_, last_scale_stddev_, vo_ ? vo_->depth_resets() : 0);
+        wheel_assisted_, last_scale_, last_scale_stddev_, vo_ ? vo_->depth_resets() : 0,
+        vo_ ? vo_->two_view_initialisations() : 0, vo_ ? vo_->image_noise() : 0.0);
     if (lost_ > 0 && lost_is_failure_) {
       return omniflow::Status::error(fmt::format(
           "tracking was lost on {} of {} frames (the first: frame {}); see the status port for "

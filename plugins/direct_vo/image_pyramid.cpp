@@ -1,6 +1,7 @@
 #include "image_pyramid.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace omniflow::direct_vo {
@@ -15,6 +16,36 @@ ImagePyramid::ImagePyramid(int width, int height, int levels) : levels_(levels) 
     }
     samples_[l].resize(static_cast<std::size_t>(widths_[l]) * heights_[l]);
   }
+}
+
+double ImagePyramid::noise_stddev(std::vector<std::uint32_t>& histogram) const {
+  std::fill(histogram.begin(), histogram.end(), 0U);
+  const int w = widths_[0], h = heights_[0];
+  const PixelSample* s = samples_[0].data();
+  std::uint64_t count = 0;
+  for (int y = 1; y < h - 1; ++y) {
+    const PixelSample* up = s + static_cast<std::size_t>(y - 1) * w;
+    const PixelSample* row = up + w;
+    const PixelSample* down = row + w;
+    for (int x = 1; x < w - 1; ++x) {
+      const float response = up[x - 1].intensity - 2 * up[x].intensity + up[x + 1].intensity -
+                             2 * row[x - 1].intensity + 4 * row[x].intensity -
+                             2 * row[x + 1].intensity + down[x - 1].intensity -
+                             2 * down[x].intensity + down[x + 1].intensity;
+      const auto bin =
+          std::min(static_cast<std::size_t>(std::abs(response) + 0.5F), histogram.size() - 1);
+      ++histogram[bin];
+      ++count;
+    }
+  }
+  if (count == 0) return 0.0;
+  std::uint64_t below = 0;
+  std::size_t median = 0;
+  while (median < histogram.size() && 2 * (below + histogram[median]) <= count)
+    below += histogram[median++];
+  // A saturated or constant image has a median of 0: half the residuals are exactly 0 and the
+  // noise is below a grey level's resolution.
+  return static_cast<double>(median) / (0.6745 * 6.0);
 }
 
 namespace {

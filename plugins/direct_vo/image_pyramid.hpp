@@ -39,6 +39,14 @@ class ImagePyramid final {
   /// Fills every level from an 8-bit image (row stride in bytes).
   void build(const std::uint8_t* image, int stride_bytes);
 
+  /// The standard deviation of the level-0 image's noise, grey levels: Immerkaer's estimate
+  /// (1996; the Laplacian difference N = [1 -2 1; -2 4 -2; 1 -2 1] cancels any locally planar
+  /// intensity, so what is left is noise), with the median of |I * N| instead of its mean, so
+  /// that edges and texture do not count: sigma = median |I * N| / (0.6745 * 6). `histogram`
+  /// is caller-owned scratch (kNoiseHistogramBins), so that this allocates nothing.
+  static constexpr int kNoiseHistogramBins = 16 * 255 + 1;
+  double noise_stddev(std::vector<std::uint32_t>& histogram) const;
+
   int levels() const { return levels_; }
   int width(int level) const { return widths_[level]; }
   int height(int level) const { return heights_[level]; }

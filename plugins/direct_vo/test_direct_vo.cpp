@@ -2,6 +2,8 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <set>
+#include <sstream>
 #include <vector>
 
 #include <fmt/format.h>
@@ -110,37 +112,58 @@ TEST_CASE("eq. 3 fuses two inverse depths as the paper writes it") {
   CHECK(vague.variance == Approx(0.01));
 }
 
-TEST_CASE("depths converge to the rendered ones on a wheel-odometry baseline") {
-  Camera camera;
-  vo::GroundPose pose{14.0, 4.5, M_PI / 2};  // looking up the cross aisle
-  vo::Settings s = settings();
-  s.init_converged_share = 1.0;  // stay in initialisation: the poses come from the odometry
-  vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
-  (void)odometry.process(camera.render(pose).data(), 640, &pose);
-  const std::vector<float> true_depth = camera.depth();
-  for (int i = 1; i <= 48; ++i) {
-    pose.z_m += 0.5 / 60;
-    const vo::FrameResult r = odometry.process(camera.render(pose).data(), 640, &pose);
-    REQUIRE(r.state == omniflow::VisualOdometryState::kInitializing);
-    REQUIRE_FALSE(r.pose_valid);
-  }
-  std::vector<double> ratios;
-  for (const auto& point : odometry.keyframe_points()) {
-    if (!point.converged) continue;
-    const float depth =
-        true_depth[static_cast<std::size_t>(point.v) * 640 + static_cast<std::size_t>(point.u)];
-    ratios.push_back(1.0 / point.inverse_depth / depth);
-  }
-  REQUIRE(ratios.size() > 600);
-  std::sort(ratios.begin(), ratios.end());
-  const auto quantile = [&](double q) {
-    return ratios[static_cast<std::size_t>(q * static_cast<double>(ratios.size() - 1))];
+TEST_CASE("depths converge to the rendered ones on a wheel-odometry baseline, noisy or not") {
+  struct Result {
+    std::size_t converged;
+    double q10, q50, q90, measured_noise;
   };
-  INFO(fmt::format("{} converged; depth ratio quantiles 10/50/90 %: {:.3f} {:.4f} {:.3f}",
-                   ratios.size(), quantile(0.1), quantile(0.5), quantile(0.9)));
-  CHECK(std::abs(quantile(0.5) - 1.0) < 0.01);  // metric, unbiased
-  CHECK(quantile(0.1) > 0.85);
-  CHECK(quantile(0.9) < 1.15);
+  const auto run = [](double camera_noise, bool adapt_to_noise) {
+    Camera camera(camera_noise);
+    vo::GroundPose pose{14.0, 4.5, M_PI / 2};  // looking up the cross aisle
+    vo::Settings s = settings();
+    s.init_converged_share = 1.0;  // stay in initialisation: the poses come from the odometry
+    s.adapt_to_noise = adapt_to_noise;
+    vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+    (void)odometry.process(camera.render(pose).data(), 640, &pose);
+    const std::vector<float> true_depth = camera.depth();
+    for (int i = 1; i <= 48; ++i) {
+      pose.z_m += 0.5 / 60;
+      const vo::FrameResult r = odometry.process(camera.render(pose).data(), 640, &pose);
+      REQUIRE(r.state == omniflow::VisualOdometryState::kInitializing);
+      REQUIRE_FALSE(r.pose_valid);
+    }
+    std::vector<double> ratios;
+    for (const auto& point : odometry.keyframe_points()) {
+      if (!point.converged) continue;
+      const float depth =
+          true_depth[static_cast<std::size_t>(point.v) * 640 + static_cast<std::size_t>(point.u)];
+      ratios.push_back(1.0 / point.inverse_depth / depth);
+    }
+    REQUIRE(ratios.size() > 600);
+    std::sort(ratios.begin(), ratios.end());
+    const auto quantile = [&](double q) {
+      return ratios[static_cast<std::size_t>(q * static_cast<double>(ratios.size() - 1))];
+    };
+    return Result{ratios.size(), quantile(0.1), quantile(0.5), quantile(0.9),
+                  odometry.image_noise()};
+  };
+  for (const double noise : {0.0, 2.0, 5.0, 10.0}) {
+    const Result r = run(noise, true);
+    INFO(
+        fmt::format("camera noise {}: measured {:.2f}; {} converged; depth ratio quantiles "
+                    "10/50/90 %: {:.3f} {:.4f} {:.3f}",
+                    noise, r.measured_noise, r.converged, r.q10, r.q50, r.q90));
+    // Immerkaer's estimate, with the median, on the rendered aisle and 8-bit quantisation.
+    CHECK(r.measured_noise < 0.5 + 1.25 * noise);
+    CHECK(r.measured_noise > 0.75 * noise);
+    CHECK(std::abs(r.q50 - 1.0) < 0.01);  // metric, unbiased
+    CHECK(r.q10 > (noise <= 2.0 ? 0.85 : 0.4));
+    CHECK(r.q90 < 1.15);
+  }
+  // Without the adaptation, noise peaks pass T_g and their random matches bias the depths near.
+  const Result fixed = run(10.0, false);
+  INFO(fmt::format("noise 10, T_g and sigma_I fixed: median depth ratio {:.3f}", fixed.q50));
+  CHECK(fixed.q50 < 0.9);
 }
 
 TEST_CASE("a depth certain and wrong is found out and starts again") {
@@ -215,6 +238,121 @@ TEST_CASE("a pure rotation is tracked and triangulates nothing") {
   REQUIRE(odometry.keyframe_points().size() == before.size());
   for (std::size_t i = 0; i < before.size(); ++i)
     REQUIRE(odometry.keyframe_points()[i].inverse_depth == before[i]);
+}
+
+TEST_CASE("two views give the motion's direction, and a rotation in place is refused") {
+  // The loading bay: the pallet's books 2-3.5 m ahead, the brick wall behind, the floor. (In an
+  // aisle ORB finds few corners that are not repeated beams: see the README.)
+  Camera camera;
+  const vo::GroundPose start{24.0, 4.0, 0.0};
+  vo::TwoViewInitializer two_view(Camera::intrinsics(), 640, 480, 2000);
+  two_view.set_reference(camera.render(start).data(), 640);
+  const vo::TwoViewLimits limits;
+  struct Case {
+    double dx, dz, dtheta;
+  };
+  for (const Case c : {Case{0.3, 0.0, 0.0}, Case{0.0, -0.25, -0.03}, Case{0.2, 0.2, 0.02}}) {
+    const vo::GroundPose moved{start.x_m + c.dx, start.z_m + c.dz, start.theta_rad + c.dtheta};
+    const auto motion = two_view.estimate(camera.render(moved).data(), 640, limits);
+    INFO("moved by " << c.dx << ", " << c.dz << " m, " << c.dtheta << " rad");
+    INFO("refused: " << (motion.refused ? motion.refused : "no"));
+    REQUIRE(motion.refused == nullptr);
+    const vo::SE3 truth =
+        vo::camera_pose_in_world(moved, 0.3).inverse() * vo::camera_pose_in_world(start, 0.3);
+    const double direction_error = std::acos(std::clamp(
+        motion.second_from_first.translation.dot(truth.translation.normalized()), -1.0, 1.0));
+    const double rotation_error = (motion.second_from_first * truth.inverse()).angle();
+    INFO("direction off by " << direction_error << " rad, rotation by " << rotation_error);
+    // ORB's corners and a 1 px RANSAC threshold: a few degrees (the VO refines it directly).
+    CHECK(direction_error < 0.06);
+    CHECK(rotation_error < 0.01);
+    CHECK(motion.inliers >= limits.min_inliers);
+    CHECK(motion.homography_share < limits.max_homography_share);
+    // The median feature: on the pallet 2-3.5 m ahead or the wall 5.8 m ahead.
+    const double median_depth_m = std::hypot(c.dx, c.dz) / motion.median_inverse_depth;
+    CHECK(median_depth_m > 2.0);
+    CHECK(median_depth_m < 6.0);
+  }
+  for (const double turn : {0.05, -0.1}) {
+    INFO("turned in place by " << turn << " rad");
+    const vo::GroundPose turned{start.x_m, start.z_m, start.theta_rad + turn};
+    const auto motion = two_view.estimate(camera.render(turned).data(), 640, limits);
+    INFO("inliers " << motion.inliers << ", homography share " << motion.homography_share
+                    << ", parallax " << motion.median_parallax_rad);
+    CHECK(motion.refused != nullptr);
+  }
+}
+
+TEST_CASE("without wheels, two views initialise a start too fast for the paper's mu = 1") {
+  // Toward the loading bay's pallet: 0.2 m a frame to begin with (a 10 Hz camera at 2 m/s, as
+  // on KITTI), then 5 cm a frame.
+  const vo::GroundPose start{22.0, 4.2, 0.0};
+  auto travelled = [](int frame) { return frame <= 2 ? 0.2 * frame : 0.4 + 0.05 * (frame - 2); };
+  struct Run {
+    std::vector<vo::FrameResult> results;
+    std::uint64_t two_views = 0;
+  };
+  auto run = [&](bool two_view_initialisation) {
+    Camera camera;
+    vo::Settings s = settings();
+    s.two_view_initialisation = two_view_initialisation;
+    s.floor_scale = false;  // the map's unit is the two views' baseline
+    vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+    Run r;
+    for (int i = 0; i < 20; ++i) {
+      const vo::GroundPose pose{start.x_m + travelled(i), start.z_m, start.theta_rad};
+      r.results.push_back(odometry.process(camera.render(pose).data(), 640, nullptr, start));
+    }
+    r.two_views = odometry.two_view_initialisations();
+    return r;
+  };
+  // The scale is the map's own: fitted, then the worst heading error and the worst position
+  // error as a share of the distance travelled.
+  struct Errors {
+    int poses = 0;
+    double heading_rad = 0.0, position_share = 0.0;
+  };
+  auto errors = [&](const Run& r) {
+    Errors e;
+    double along_dot = 0.0, travelled_squared = 0.0;
+    for (int i = 0; i < static_cast<int>(r.results.size()); ++i) {
+      const vo::FrameResult& f = r.results[static_cast<std::size_t>(i)];
+      if (!f.pose_valid) continue;
+      ++e.poses;
+      along_dot += (f.robot.x_m - start.x_m) * travelled(i);
+      travelled_squared += travelled(i) * travelled(i);
+    }
+    if (e.poses < 2 || !(along_dot > 0.0)) {
+      e.position_share = std::numeric_limits<double>::infinity();
+      return e;
+    }
+    const double scale = along_dot / travelled_squared;
+    const double total = scale * travelled(static_cast<int>(r.results.size()) - 1);
+    for (int i = 0; i < static_cast<int>(r.results.size()); ++i) {
+      const vo::FrameResult& f = r.results[static_cast<std::size_t>(i)];
+      if (!f.pose_valid) continue;
+      e.heading_rad = std::max(e.heading_rad, std::abs(f.robot.theta_rad - start.theta_rad));
+      const double error =
+          std::hypot(f.robot.x_m - start.x_m - scale * travelled(i), f.robot.z_m - start.z_m);
+      e.position_share = std::max(e.position_share, error / total);
+    }
+    return e;
+  };
+  const Run paper = run(false), two_view = run(true);
+  const Errors paper_errors = errors(paper), two_view_errors = errors(two_view);
+  INFO("paper's start: " << paper_errors.poses << " poses, heading off by up to "
+                         << paper_errors.heading_rad << " rad, position by up to "
+                         << 100 * paper_errors.position_share << " % of the path");
+  INFO("two views: " << two_view_errors.poses << " poses, heading off by up to "
+                     << two_view_errors.heading_rad << " rad, position by up to "
+                     << 100 * two_view_errors.position_share << " % of the path");
+  CHECK(paper.two_views == 0);
+  CHECK(two_view.two_views == 1);
+  CHECK(two_view_errors.poses >= 15);
+  CHECK(two_view_errors.heading_rad < 0.01);
+  CHECK(two_view_errors.position_share < 0.05);
+  // What the paper's start does with the same images: a turn where there is none.
+  CHECK(paper_errors.heading_rad > 5 * two_view_errors.heading_rad);
 }
 
 TEST_CASE("a frame with its exposure doubled still tracks") {
@@ -526,6 +664,43 @@ TEST_CASE("TUM fr1_rpy: tracked where it says so, the loss reported and the run 
   CHECK(outcome.error.find("tracking was lost on") != std::string::npos);
 }
 
+TEST_CASE("KITTI 06 at 1.2 m a frame: two views start it, and what is published is sound") {
+  if (!std::filesystem::exists(kData / "kitti06_51_stereo")) FAIL("missing " << kData);
+  auto run = [&](bool two_view_initialisation) {
+    return omniflow::testing::run_graph_file(
+        kSequenceGraph,
+        {"camera.path=" + (kData / "kitti06_51_stereo").string(),
+         "camera.calibration=" + std::string(OMNIFLOW_SOURCE_DIR) + "/config/cameras/kitti06.yaml",
+         "vo.floor_scale=true", "vo.camera_height_m=1.65",
+         fmt::format("vo.two_view_initialisation={}", two_view_initialisation)});
+  };
+  auto outcome = run(true);
+  const auto estimate = to_trajectory(outcome.poses3["vo.camera_pose"]);
+  const auto truth = to_trajectory(outcome.poses3["camera.ground_truth"]);
+  REQUIRE(truth.size() == 51);
+  REQUIRE(estimate.size() >= 2);
+  double path_m = 0.0;  // the ground truth's length over the published span
+  for (std::size_t i = 1; i < truth.size(); ++i) {
+    if (truth[i].time_s < estimate.front().time_s - 0.02 ||
+        truth[i - 1].time_s > estimate.back().time_s + 0.02)
+      continue;
+    path_m += (truth[i].position - truth[i - 1].position).norm();
+  }
+  const auto errors = omniflow::evaluation::evaluate_trajectory(
+      estimate, truth, omniflow::evaluation::Alignment::kSim3, 0.02);
+  INFO(estimate.size() << " poses over " << path_m << " m; ATE after Sim(3) " << errors.ate_rmse_m
+                       << " m, scale " << errors.scale);
+  CHECK(estimate.size() >= 30);
+  CHECK(path_m > 40.0);
+  CHECK(errors.ate_rmse_m < 0.03 * path_m);
+  // The floor 1.65 m below the camera gives metres: Sim(3) finds little left to correct.
+  CHECK(std::abs(errors.scale - 1.0) < 0.1);
+  CHECK(outcome.error.find("tracking was lost on") != std::string::npos);  // and says so
+  // The paper's start publishes nothing here.
+  auto paper = run(false);
+  CHECK(paper.poses3["vo.camera_pose"].size() < 5);
+}
+
 TEST_CASE("a recorded VO run replays bit for bit, and a changed VO parameter is located") {
   if (!std::filesystem::exists(kData / "euroc_v101_95")) FAIL("missing " << kData);
   const auto dir = omniflow::testing::make_temp_dir("vo-replay");
@@ -543,5 +718,41 @@ TEST_CASE("a recorded VO run replays bit for bit, and a changed VO parameter is 
   CHECK(omniflow::testing::run_cli(
             "replay " + log.string() + " --verify --set vo.photometric_noise=3.5", output) == 6);
   CHECK(output.find("first divergence: node 'vo'") != std::string::npos);
+
+  // A VO pose is published 30 ms after its image (the node's deadline); the TUM export stamps it
+  // with its image's time, so that it pairs with its own ground-truth pose (frames are 50 ms
+  // apart here: the log time would be 30 ms off). The image stamps are the status's.
+  std::string exported;
+  REQUIRE(omniflow::testing::run_cli("log export " + log.string() + " --channel vo.status --csv",
+                                     exported) == 0);
+  std::set<std::string> image_stamps;
+  {
+    std::istringstream lines(exported);
+    std::string line;
+    std::getline(lines, line);
+    REQUIRE(line.rfind("log_time_ns,header.stamp_ns,", 0) == 0);
+    while (std::getline(lines, line)) {
+      const auto first = line.find(','), second = line.find(',', first + 1);
+      if (first == std::string::npos || second == std::string::npos) continue;
+      const double stamp_ns = std::stod(line.substr(first + 1, second - first - 1));
+      image_stamps.insert(fmt::format("{:.9f}", stamp_ns * 1e-9));
+    }
+  }
+  REQUIRE(omniflow::testing::run_cli(
+              "log export " + log.string() + " --channel vo.camera_pose --tum", exported) == 0);
+  std::istringstream lines(exported);
+  int poses = 0;
+  for (std::string line; std::getline(lines, line);) {
+    std::istringstream fields(line);
+    std::string stamp, field;
+    int count = 0;
+    for (fields >> stamp; fields >> field;)
+      ++count;
+    if (count != 7) continue;  // not a pose line
+    ++poses;
+    INFO("VO pose at " << stamp);
+    CHECK(image_stamps.count(stamp) == 1);
+  }
+  CHECK(poses >= 75);
   std::filesystem::remove_all(dir);
 }

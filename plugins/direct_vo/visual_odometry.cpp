@@ -20,6 +20,12 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr int kPatternOffsets[DirectVisualOdometry::kPatternSize][2] = {
     {0, -2}, {-1, -1}, {1, -1}, {-2, 0}, {0, 0}, {2, 0}, {-1, 1}, {0, 2}};
 constexpr int kPatternRadius = 2;
+// ORB features per image for the two-view initialisation, as ORB-SLAM's monocular initialiser
+// uses (twice its features per frame): with 1000 on KITTI, 2 pairs in 10 gave a translation
+// 10-70 degrees off; with 2000, none in 10.
+constexpr int kTwoViewFeatures = 2000;
+// Direct refinements of the two views' motion, each followed by a new triangulation.
+constexpr int kTwoViewRefinements = 2;
 }  // namespace
 
 DirectVisualOdometry::DirectVisualOdometry(const Settings& settings, int width, int height,
@@ -50,6 +56,11 @@ DirectVisualOdometry::DirectVisualOdometry(const Settings& settings, int width, 
   scratch_.reserve(static_cast<std::size_t>(settings.point_count));
   finished_.reserve(static_cast<std::size_t>(settings.point_count));
   current_.reserve(static_cast<std::size_t>(settings.point_count));
+  noise_histogram_.resize(ImagePyramid::kNoiseHistogramBins);
+  photometric_noise_ = settings.photometric_noise;
+  if (settings.two_view_initialisation) {
+    two_view_ = std::make_unique<TwoViewInitializer>(intrinsics, width, height, kTwoViewFeatures);
+  }
 }
 
 SE3 DirectVisualOdometry::odometry_motion(const GroundPose& from, const GroundPose& to) const {
@@ -76,8 +87,7 @@ DirectVisualOdometry::Evaluation DirectVisualOdometry::evaluate(int level, const
   const float min_u = kPatternRadius + 1.0F, min_v = kPatternRadius + 1.0F;
   const float max_u = static_cast<float>(frame_.width(level)) - kPatternRadius - 2.0F;
   const float max_v = static_cast<float>(frame_.height(level)) - kPatternRadius - 2.0F;
-  const float two_sigma_i2 =
-      static_cast<float>(2.0 * settings_.photometric_noise * settings_.photometric_noise);
+  const float two_sigma_i2 = static_cast<float>(2.0 * photometric_noise_ * photometric_noise_);
   const auto huber = static_cast<float>(settings_.huber_threshold);
   const float outlier2 = static_cast<float>(outlier_threshold * outlier_threshold) * kPatternSize;
   // A point that leaves the image or fails the outlier test costs what a residual at the
@@ -109,6 +119,8 @@ DirectVisualOdometry::Evaluation DirectVisualOdometry::evaluate(int level, const
       continue;
     }
     ++result.visible;
+    const bool informs_translation = translation_from_all_points_ || point.converged;
+    result.visible_with_depth += informs_translation ? 1 : 0;
     // d(pixel)/d(inverse depth) for the eq. 2 weight.
     const float du_dmu = fx * inverse_z * (translation.x() - xh * translation.z());
     const float dv_dmu = fy * inverse_z * (translation.y() - yh * translation.z());
@@ -146,6 +158,7 @@ DirectVisualOdometry::Evaluation DirectVisualOdometry::evaluate(int level, const
       continue;
     }
     ++result.inliers;
+    result.inliers_with_depth += informs_translation ? 1 : 0;
     result.energy += energy;
     result.residual_squared_sum += r2;
     result.residual_count += kPatternSize;
@@ -154,7 +167,6 @@ DirectVisualOdometry::Evaluation DirectVisualOdometry::evaluate(int level, const
     Matrix26d d;
     // A point whose depth has not converged informs the rotation (whose flow does not depend on
     // depth) and the brightness, not the translation (see track()).
-    const bool informs_translation = translation_from_all_points_ || point.converged;
     const double mu_z =
         informs_translation ? static_cast<double>(point.inverse_depth) * inverse_z : 0.0;
     d << fx * mu_z, 0, -fx * xh * mu_z, -fx * xh * yh, fx * (1 + xh * xh), -fx * yh,  //
@@ -301,8 +313,14 @@ bool DirectVisualOdometry::track(const SE3& prediction_a, const SE3& prediction_
       final_evaluation.residual_count > 0
           ? std::sqrt(final_evaluation.residual_squared_sum / final_evaluation.residual_count)
           : std::numeric_limits<double>::infinity();
-  return final_evaluation.inliers >= settings_.min_inliers &&
-         final_evaluation.inliers >= settings_.min_inlier_share * final_evaluation.visible &&
+  // The inlier share, of all the visible points or of those with a depth: right after a new
+  // keyframe most points are at their prior and fail the outlier test under any translation
+  // (KITTI's 1.2 m a frame: a keyframe a frame), and right after a turn few have a depth yet but
+  // all agree on the rotation.
+  const Evaluation& e = final_evaluation;
+  const bool share_met = e.inliers >= settings_.min_inlier_share * e.visible ||
+                         e.inliers_with_depth >= settings_.min_inlier_share * e.visible_with_depth;
+  return final_evaluation.inliers >= settings_.min_inliers && share_met &&
          rms <= settings_.max_residual_rms && std::isfinite(alpha) && alpha > 0.05;
 }
 
@@ -330,12 +348,13 @@ void DirectVisualOdometry::estimate_affine_only(const SE3& pose, double& alpha, 
 // Section II.B: for each keyframe point, search the epipolar segment of mu +- 2 sigma in the new
 // frame, triangulate the best match, give it sigma_o^2 = (sigma_pho^2 + sigma_geo^2) /
 // |d pixel / d mu|^2, and fuse by eq. 3.
-void DirectVisualOdometry::update_depths(const SE3& pose, double alpha, double beta) {
+void DirectVisualOdometry::update_depths(const SE3& pose, double alpha, double beta,
+                                         double max_search_px) {
   depth_updates_ = 0;
   const Intrinsics& k = level_intrinsics_[0];
   const Eigen::Vector3d t = pose.translation;
   const double sigma_l2 = settings_.epipolar_line_stddev_px * settings_.epipolar_line_stddev_px;
-  const double two_sigma_i2 = 2.0 * settings_.photometric_noise * settings_.photometric_noise;
+  const double two_sigma_i2 = 2.0 * photometric_noise_ * photometric_noise_;
   const double max_ssd = kPatternSize * settings_.outlier_threshold * settings_.outlier_threshold;
   const double margin = kPatternRadius + 1.0;
   auto project = [&](const Eigen::Vector3d& ray, double mu, Eigen::Vector2d& pixel) {
@@ -366,13 +385,12 @@ void DirectVisualOdometry::update_depths(const SE3& pose, double alpha, double b
     if (!(length > 1e-6)) continue;
     const Eigen::Vector2d direction_px = line / length;
     Eigen::Vector2d start = p_low;
-    if (length > settings_.max_search_px) {
+    if (length > max_search_px) {
       // Too long: search the part centred on the current estimate.
-      const double along =
-          std::clamp((p_mid - p_low).dot(direction_px), 0.5 * settings_.max_search_px,
-                     length - 0.5 * settings_.max_search_px);
-      start = p_low + direction_px * (along - 0.5 * settings_.max_search_px);
-      length = settings_.max_search_px;
+      const double along = std::clamp((p_mid - p_low).dot(direction_px), 0.5 * max_search_px,
+                                      length - 0.5 * max_search_px);
+      start = p_low + direction_px * (along - 0.5 * max_search_px);
+      length = max_search_px;
     }
     const int steps = static_cast<int>(std::ceil(length)) + 1;
     double best = std::numeric_limits<double>::infinity(), second = best;
@@ -544,7 +562,20 @@ void DirectVisualOdometry::prepare_references() {
 // propagates its depth map; elsewhere the paper's initial N(mu_0, sigma_0^2).
 void DirectVisualOdometry::make_keyframe(const std::optional<SE3>& new_from_old) {
   std::swap(frame_, keyframe_image_);
-  selector_.select(keyframe_image_, static_cast<float>(settings_.gradient_threshold), selected_);
+  // Eq. 2's T_g and sigma_I assume a camera's noise. Where the image is noisier, a noise peak's
+  // gradient passes T_g (then a point's texture is its noise, its epipolar match is random, and
+  // its depth wrong: at 10 grey levels the median depth came out 20 % short, so the map's scale
+  // too). Both rise with the keyframe's measured noise sigma_n: T_g to 3.5 standard deviations
+  // of a noise gradient (central differences: sigma_n / sqrt 2), which a noise peak passes
+  // with probability exp(-3.5^2 / 2) = 0.2 %, and sigma_I to sigma_n.
+  image_noise_ = keyframe_image_.noise_stddev(noise_histogram_);
+  double gradient_threshold = settings_.gradient_threshold;
+  photometric_noise_ = settings_.photometric_noise;
+  if (settings_.adapt_to_noise) {
+    gradient_threshold = std::max(gradient_threshold, 3.5 * image_noise_ / std::sqrt(2.0));
+    photometric_noise_ = std::max(photometric_noise_, image_noise_);
+  }
+  selector_.select(keyframe_image_, static_cast<float>(gradient_threshold), selected_);
   const int grid_w = width_ / 2, grid_h = height_ / 2;
   const Intrinsics& k = level_intrinsics_[0];
   double fallback_mu = settings_.initial_inverse_depth;
@@ -784,6 +815,77 @@ double DirectVisualOdometry::estimate_scale_correction(const GroundPose* odometr
 }
 
 // ---------------------------------------------------------------------------------------------
+void DirectVisualOdometry::begin_two_view_initialisation(const std::uint8_t* image,
+                                                         int stride_bytes) {
+  frames_since_keyframe_ = 0;
+  two_view_pending_ = two_view_ != nullptr;
+  if (two_view_pending_) two_view_->set_reference(image, stride_bytes);
+}
+
+bool DirectVisualOdometry::initialise_from_two_views(const std::uint8_t* image, int stride_bytes,
+                                                     FrameResult& result) {
+  const TwoViewMotion motion =
+      two_view_->estimate(image, stride_bytes,
+                          {settings_.min_inliers, settings_.two_view_min_parallax_rad,
+                           settings_.two_view_max_homography_share});
+  two_view_refusal_ = motion.refused;
+  if (motion.refused) return false;
+  two_view_pending_ = false;
+  ++two_view_initialisations_;
+  // The baseline is the map's unit. A point's prior is the features' median depth, sigma as
+  // large as mu: the whole line from a third of that depth to infinity is searched, as the
+  // motion can move a point by hundreds of pixels (a pyramid-limited segment would miss it).
+  // What earlier frames fused came from poses that the loss now puts in doubt: it starts over.
+  const double mu = std::clamp(motion.median_inverse_depth, settings_.min_inverse_depth,
+                               settings_.max_inverse_depth);
+  const double whole_line_px = static_cast<double>(width_ + height_);
+  SE3 pose = motion.second_from_first;
+  // Features give the motion to a few degrees (ORB's corners, a 1 px RANSAC threshold); the
+  // direct alignment on the depths they lead to gives it to a fraction of one, and the depths
+  // are triangulated again on the refined motion: alternation, as a two-frame bundle adjustment.
+  for (int pass = 0;; ++pass) {
+    for (Point& point : points_) {
+      point.inverse_depth = static_cast<float>(mu);
+      point.variance = static_cast<float>(mu * mu);
+      point.observations = 0;
+      point.disagreements = 0;
+      point.converged = false;
+    }
+    estimate_affine_only(pose, alpha_, beta_);
+    update_depths(pose, alpha_, beta_, whole_line_px);
+    if (pass == kTwoViewRefinements) break;
+    SE3 refined;
+    double alpha = alpha_, beta = beta_;
+    Evaluation evaluation;
+    if (!track(pose, pose, refined, alpha, beta, evaluation)) break;
+    refined.translation.normalize();  // the map's unit stays the baseline
+    pose = refined;
+  }
+  // A point that found no match along its whole line (near the focus of expansion, an
+  // occlusion, a repeated texture) knows nothing of its depth: kept at its prior it would only
+  // count as an outlier against the tracking checks.
+  std::erase_if(points_, [](const Point& point) { return point.observations == 0; });
+  prepare_references();
+  frame_from_keyframe_ = pose;
+  // The velocity for the next frame's prediction: the mean step since the keyframe (its
+  // rotation is small next to the turns a feature match survives, and the tracker also tries
+  // "no motion since the last frame").
+  previous_frame_motion_ = SE3::identity();
+  previous_frame_motion_.translation = pose.translation / frames_since_keyframe_;
+  if (frames_since_keyframe_ == 1) previous_frame_motion_ = pose;
+  const int converged = count_converged();
+  if (converged >= settings_.init_converged_share * static_cast<double>(points_.size()) &&
+      converged >= settings_.min_inliers) {
+    state_ = VisualOdometryState::kTracking;
+  }
+  result.state = VisualOdometryState::kInitializing;
+  result.points = static_cast<std::uint32_t>(mark_visible(pose));
+  result.converged_points = static_cast<std::uint32_t>(converged);
+  result.keyframe_index = keyframe_index_;
+  result.scale = scale_;
+  return true;
+}
+
 FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_bytes,
                                           const GroundPose* odometry, const GroundPose& origin) {
   frame_.build(image, stride_bytes);
@@ -811,11 +913,13 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
     alpha_ = 1.0;
     beta_ = 0.0;
     state_ = VisualOdometryState::kInitializing;
+    if (!odometry) begin_two_view_initialisation(image, stride_bytes);
     result.state = state_;
     result.points = static_cast<std::uint32_t>(points_.size());
     return result;
   }
 
+  if (two_view_pending_) ++frames_since_keyframe_;
   // The motion since the last frame predicted by the wheels, in the map's unit.
   std::optional<SE3> odometry_prediction;
   if (odometry && last_odometry_) {
@@ -831,7 +935,7 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
     const Evaluation e =
         evaluate(0, pose, alpha_, beta_, settings_.outlier_threshold, nullptr, nullptr);
     const int visible = mark_visible(pose);
-    update_depths(pose, alpha_, beta_);
+    update_depths(pose, alpha_, beta_, settings_.max_search_px);
     frame_from_keyframe_ = pose;
     last_odometry_ = *odometry;
     const int converged = count_converged();
@@ -874,6 +978,23 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
       (converged_before < 2 * settings_.min_inliers ||
        converged_before < settings_.init_converged_share * static_cast<double>(points_.size()));
   const bool trusted = track(prediction, frame_from_keyframe_, pose, alpha, beta, evaluation);
+  // Without wheels, two views initialise as soon as they qualify: the paper's start from
+  // mu = 1 may follow a large first motion into a wrong minimum without noticing (tested), and
+  // it stays for what two views refuse (a rotation, a camera at rest). A frame the direct
+  // tracker follows with under a pixel of translational flow is not tried: a still camera
+  // would pay for features on every frame (75 ms a frame on EuRoC) for nothing.
+  if (state_ == VisualOdometryState::kInitializing && !has_odometry_ && two_view_pending_) {
+    bool moving = true;
+    if (trusted) {
+      mark_visible(pose);
+      moving = mean_translational_flow(pose) >= 1.0;
+    }
+    if (frames_since_keyframe_ > settings_.two_view_max_frames) {
+      two_view_pending_ = false;  // the paper's start has it from here
+    } else if (moving && initialise_from_two_views(image, stride_bytes, result)) {
+      return result;
+    }
+  }
   result.wheel_assisted = trusted && fix_translation_;
   fix_translation_ = false;
   result.points = static_cast<std::uint32_t>(evaluation.visible);
@@ -903,6 +1024,7 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
       alpha_ = 1.0;
       beta_ = 0.0;
       state_ = VisualOdometryState::kInitializing;
+      if (!odometry) begin_two_view_initialisation(image, stride_bytes);
     }
     result.state = VisualOdometryState::kLost;
     result.keyframe_index = keyframe_index_;
@@ -917,7 +1039,7 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
   alpha_ = alpha;
   beta_ = beta;
   if (odometry) last_odometry_ = *odometry;
-  update_depths(pose, alpha, beta);
+  update_depths(pose, alpha, beta, settings_.max_search_px);
   if (state_ == VisualOdometryState::kLost) state_ = VisualOdometryState::kTracking;
   // Without wheels the first keyframe's depths start at their priors (the paper's mu = 1, or
   // the floor) and converge while tracking, as LSD-SLAM's random initialisation does. The pose
@@ -926,7 +1048,11 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
   bool trusted_pose = state_ == VisualOdometryState::kTracking;
   if (state_ == VisualOdometryState::kInitializing) {
     const int converged = count_converged();
-    if (converged >= settings_.init_converged_share * static_cast<double>(points_.size()) &&
+    // One observation on a motion estimated from depths at their prior converges them to
+    // whatever that motion implies: the paper's start can agree with itself and be wrong. While
+    // two views may still qualify, they have the precedence.
+    if (!two_view_pending_ &&
+        converged >= settings_.init_converged_share * static_cast<double>(points_.size()) &&
         converged >= settings_.min_inliers) {
       state_ = VisualOdometryState::kTracking;
       trusted_pose = true;

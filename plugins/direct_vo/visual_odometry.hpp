@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -16,6 +17,7 @@
 #include "omniflow/messages.hpp"
 #include "point_selection.hpp"
 #include "se3.hpp"
+#include "two_view.hpp"
 
 namespace omniflow::direct_vo {
 
@@ -71,6 +73,15 @@ struct Settings final {
   double camera_height_m = 0.3;             ///< Optical centre above the floor.
   bool planar_motion = false;               ///< Track x, z, yaw only (a robot on a floor).
   double map_point_relative_stddev = 0.03;  ///< Published points: sigma / mu at most this.
+  /// Without wheels, the first keyframe's motion to a later frame from matched features (the
+  /// essential matrix) and its depths triangulated on that baseline, searched along the whole
+  /// epipolar line; the paper's mu = 1 start remains for when two views do not suffice.
+  bool two_view_initialisation = true;
+  double two_view_min_parallax_rad = 0.005;    ///< Median ray angle of the triangulated features.
+  double two_view_max_homography_share = 0.6;  ///< Refused as a rotation from this share on.
+  int two_view_max_frames = 30;  ///< Frames two views have before the paper's start may finish.
+  /// T_g and sigma_I rise with the keyframe image's measured noise (make_keyframe()).
+  bool adapt_to_noise = true;
 };
 
 struct FrameResult final {
@@ -143,11 +154,21 @@ class DirectVisualOdometry final {
   int depth_updates_last_frame() const { return depth_updates_; }
   /// Points restarted by max_depth_disagreements since construction.
   std::uint64_t depth_resets() const { return depth_resets_; }
+  /// Initialisations by two views (two_view_initialisation) since construction.
+  std::uint64_t two_view_initialisations() const { return two_view_initialisations_; }
+  /// The current keyframe image's measured noise standard deviation, grey levels.
+  double image_noise() const { return image_noise_; }
+  /// Why the last two views tried were refused (nullptr: accepted, or none tried).
+  const char* two_view_refusal() const { return two_view_refusal_; }
 
  private:
   struct Evaluation final {
     double energy = 0.0;
     int visible = 0, inliers = 0;
+    /// Of those, the points that constrain the translation (converged, or all while too few
+    /// are): the tracking checks' share. A point still at its prior projects wrong under any
+    /// translation and fails the outlier test however good the pose.
+    int visible_with_depth = 0, inliers_with_depth = 0;
     double residual_squared_sum = 0.0;
     int residual_count = 0;
   };
@@ -160,7 +181,13 @@ class DirectVisualOdometry final {
   bool track(const SE3& prediction_a, const SE3& prediction_b, SE3& pose, double& alpha,
              double& beta, Evaluation& final_evaluation);
   void estimate_affine_only(const SE3& pose, double& alpha, double& beta);
-  void update_depths(const SE3& frame_from_keyframe, double alpha, double beta);
+  void update_depths(const SE3& frame_from_keyframe, double alpha, double beta,
+                     double max_search_px);
+  /// Without wheels: tries the two-view initialisation on this frame; true when it succeeded
+  /// (the keyframe's depths are triangulated, the result filled in).
+  bool initialise_from_two_views(const std::uint8_t* image, int stride_bytes, FrameResult& result);
+  /// A new initial keyframe without wheels is the two-view initialisation's first view.
+  void begin_two_view_initialisation(const std::uint8_t* image, int stride_bytes);
   void make_keyframe(const std::optional<SE3>& new_from_old);
   void finish_keyframe(double correction);
   /// The mappable points of the current keyframe in the world frame (eq. 4), their depths
@@ -221,6 +248,14 @@ class DirectVisualOdometry final {
   int last_rejected_wheel_sign_ = 0;
   double drift_per_keyframe_ = 0.0;  ///< Learnt log drift of the map's unit per keyframe.
   bool metric_ = false;              ///< The map's unit has been tied to metres (wheels or floor).
+  std::unique_ptr<TwoViewInitializer> two_view_;
+  bool two_view_pending_ = false;  ///< The keyframe is a first view still waiting for a second.
+  int frames_since_keyframe_ = 0;
+  std::uint64_t two_view_initialisations_ = 0;
+  const char* two_view_refusal_ = nullptr;
+  std::vector<std::uint32_t> noise_histogram_;
+  double image_noise_ = 0.0;        ///< The current keyframe's measured noise, grey levels.
+  double photometric_noise_ = 3.0;  ///< sigma_I in use (settings, or the measured noise).
 };
 
 }  // namespace omniflow::direct_vo
