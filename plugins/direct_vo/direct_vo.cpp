@@ -87,7 +87,8 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "Track only the motions of a level camera on a floor (x, z, yaw): the robot's case. "
      "false: full SE(3), as the paper and as hand-held or driving sequences need"},
     {"lost_is_failure", ParamType::kBool, "", "true", 0, 0, nullptr,
-     "A frame lost makes the run fail at stop (non-zero exit), with when and how often"},
+     "A frame lost, or no image at all, makes the run fail at stop (non-zero exit), with when "
+     "and how often"},
     {"map_point_relative_stddev", ParamType::kDouble, "", "0.03", 0.001, 1, nullptr,
      "keyframe_points carries only converged points with sigma / mu at most this (a depth "
      "certain to 3 %: 9 cm at 3 m)"},
@@ -214,6 +215,13 @@ class DirectVoNode final : public omniflow::Node {
         frames_, tracked_, frames_ ? 100.0 * tracked_ / frames_ : 0.0, lost_, keyframes_,
         wheel_assisted_, last_scale_, last_scale_stddev_, vo_ ? vo_->depth_resets() : 0,
         vo_ ? vo_->two_view_initialisations() : 0, vo_ ? vo_->image_noise() : 0.0);
+    if (frames_ == 0 && lost_is_failure_) {
+      // Not one image in the whole run: whatever drove the robot, it was not vision (in
+      // realtime, a camera that misses its deadline on every frame delivers none).
+      return omniflow::Status::error(
+          "no image arrived in the whole run: see the camera node's deadline misses and skipped "
+          "releases in the end-of-run table (lost_is_failure: false accepts it)");
+    }
     if (lost_ > 0 && lost_is_failure_) {
       return omniflow::Status::error(fmt::format(
           "tracking was lost on {} of {} frames (the first: frame {}); see the status port for "
