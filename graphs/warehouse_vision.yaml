@@ -7,6 +7,10 @@
 # Threads as the paper's Fig. 6: control (1 kHz loop), localisation (camera + VO), mapping and
 # planning (mapper + planner).
 #
+# Simulated only, for now: in --mode realtime the camera's 1 ms deadline is shorter than a
+# render (2.5-3.3 ms), so every frame is discarded and VO fails the run for lack of images
+# (plugins/grid_mapper/README.md, "Realtime").
+#
 # Run:   build/bin/omniflow run graphs/warehouse_vision.yaml     (report + warehouse_vision.png)
 # Check: build/bin/omniflow check graphs/warehouse_vision.yaml
 omniflow: 1
