@@ -828,7 +828,6 @@ bool DirectVisualOdometry::initialise_from_two_views(const std::uint8_t* image, 
       two_view_->estimate(image, stride_bytes,
                           {settings_.min_inliers, settings_.two_view_min_parallax_rad,
                            settings_.two_view_max_homography_share});
-  two_view_refusal_ = motion.refused;
   if (motion.refused) return false;
   two_view_pending_ = false;
   ++two_view_initialisations_;
@@ -870,9 +869,10 @@ bool DirectVisualOdometry::initialise_from_two_views(const std::uint8_t* image, 
   // The velocity for the next frame's prediction: the mean step since the keyframe (its
   // rotation is small next to the turns a feature match survives, and the tracker also tries
   // "no motion since the last frame").
-  previous_frame_motion_ = SE3::identity();
-  previous_frame_motion_.translation = pose.translation / frames_since_keyframe_;
-  if (frames_since_keyframe_ == 1) previous_frame_motion_ = pose;
+  previous_frame_motion_ = pose;
+  if (frames_since_keyframe_ > 1)
+    previous_frame_motion_ = {Eigen::Matrix3d::Identity(),
+                              pose.translation / frames_since_keyframe_};
   const int converged = count_converged();
   if (converged >= settings_.init_converged_share * static_cast<double>(points_.size()) &&
       converged >= settings_.min_inliers) {

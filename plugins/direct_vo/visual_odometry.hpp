@@ -158,8 +158,6 @@ class DirectVisualOdometry final {
   std::uint64_t two_view_initialisations() const { return two_view_initialisations_; }
   /// The current keyframe image's measured noise standard deviation, grey levels.
   double image_noise() const { return image_noise_; }
-  /// Why the last two views tried were refused (nullptr: accepted, or none tried).
-  const char* two_view_refusal() const { return two_view_refusal_; }
 
  private:
   struct Evaluation final {
@@ -252,7 +250,6 @@ class DirectVisualOdometry final {
   bool two_view_pending_ = false;  ///< The keyframe is a first view still waiting for a second.
   int frames_since_keyframe_ = 0;
   std::uint64_t two_view_initialisations_ = 0;
-  const char* two_view_refusal_ = nullptr;
   std::vector<std::uint32_t> noise_histogram_;
   double image_noise_ = 0.0;        ///< The current keyframe's measured noise, grey levels.
   double photometric_noise_ = 3.0;  ///< sigma_I in use (settings, or the measured noise).
