@@ -28,3 +28,9 @@ add_executable(omniflow-bench-mapper mapper_bench.cpp)
 target_link_libraries(omniflow-bench-mapper PRIVATE omniflow_framework omniflow_grid_mapper_core
   omniflow_mission_report CLI11::CLI11 fmt::fmt omniflow_warnings)
 set_target_properties(omniflow-bench-mapper PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+add_executable(omniflow-bench-replan replan_bench.cpp)
+target_link_libraries(omniflow-bench-replan PRIVATE omniflow_grid_search omniflow_map_file
+  CLI11::CLI11 fmt::fmt omniflow_warnings)
+target_compile_definitions(omniflow-bench-replan PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+set_target_properties(omniflow-bench-replan PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -14,6 +14,7 @@
 #include <type_traits>
 #include <unordered_map>
 #include <unordered_set>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -372,25 +373,11 @@ GridSearch::GridSearch(const Grid& grid)
   }
   const int pw = padded_width_;
   const int ph = padded_height_;
-  const Moves moves = moves_for(Connectivity::kEight, pw);
   legal_moves_.assign(blocked_.size(), 0);
   for (int y = 1; y + 1 < ph; ++y) {
     for (int x = 1; x + 1 < pw; ++x) {
       const auto cell = static_cast<std::size_t>(y * pw + x);
-      if (blocked_[cell] != 0) continue;
-      std::uint8_t legal = 0;
-      for (std::size_t k = 0; k < moves.move.size(); ++k) {
-        const Move& m = moves.move[k];
-        const bool corner_free =
-            m.dx == 0 || m.dy == 0 ||
-            (blocked_[cell + static_cast<std::size_t>(m.dx)] == 0 &&
-             blocked_[static_cast<std::size_t>(static_cast<int>(cell) + m.dy * pw)] == 0);
-        if (blocked_[static_cast<std::size_t>(static_cast<int>(cell) + m.offset)] == 0 &&
-            corner_free) {
-          legal = static_cast<std::uint8_t>(legal | (1U << k));
-        }
-      }
-      legal_moves_[cell] = legal;
+      legal_moves_[cell] = legal_moves_at(cell);
     }
   }
   auto build = [&](BitRows& bits, int lines, int length, auto&& is_free) {
@@ -413,6 +400,192 @@ GridSearch::GridSearch(const Grid& grid)
   build(columns_reversed_, pw, ph, [&](int x, int y) { return free_xy(x, ph - 1 - y); });
 }
 
+std::uint8_t GridSearch::legal_moves_at(std::size_t cell) const {
+  if (blocked_[cell] != 0) return 0;  // also every border cell, whose neighbours lie outside
+  const int pw = padded_width_;
+  const Moves moves = moves_for(Connectivity::kEight, pw);
+  std::uint8_t legal = 0;
+  for (std::size_t k = 0; k < moves.move.size(); ++k) {
+    const Move& m = moves.move[k];
+    const bool corner_free =
+        m.dx == 0 || m.dy == 0 ||
+        (blocked_[cell + static_cast<std::size_t>(m.dx)] == 0 &&
+         blocked_[static_cast<std::size_t>(static_cast<int>(cell) + m.dy * pw)] == 0);
+    if (blocked_[static_cast<std::size_t>(static_cast<int>(cell) + m.offset)] == 0 && corner_free) {
+      legal = static_cast<std::uint8_t>(legal | (1U << k));
+    }
+  }
+  return legal;
+}
+
+void GridSearch::update(std::span<const Cell> changed) {
+  const int pw = padded_width_;
+  const int ph = padded_height_;
+  auto set_bit = [](BitRows& bits, int line, int position, bool free) {
+    std::uint64_t& word =
+        bits.words[static_cast<std::size_t>(line * bits.words_per_line + position / 64)];
+    const std::uint64_t bit = std::uint64_t{1} << (position % 64);
+    word = free ? word | bit : word & ~bit;
+  };
+  for (const Cell c : changed) {
+    const bool free = grid_.free(c);
+    blocked_[padded(c)] = free ? 0 : 1;
+    const int x = c.x + 1;
+    const int y = c.y + 1;
+    set_bit(rows_, y, x, free);
+    set_bit(rows_reversed_, y, pw - 1 - x, free);
+    set_bit(columns_, x, y, free);
+    set_bit(columns_reversed_, x, ph - 1 - y, free);
+  }
+  // A cell's legal moves read its eight neighbours, so they follow once every cell is written.
+  for (const Cell c : changed) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const auto cell = static_cast<std::size_t>(static_cast<int>(padded(c)) + dy * pw + dx);
+        legal_moves_[cell] = legal_moves_at(cell);
+      }
+    }
+  }
+  if (!jump_table_.empty()) update_jump_table(changed);
+}
+
+// What a change reaches in the table, given how build_jump_table() computes it:
+// - a straight entry of cell c reads its own line from c on (the cells ahead, and the forced
+//   test's cells beside and behind them on the two neighbouring lines). A change at position p
+//   of line l therefore reaches lines l-1..l+1, at positions from p+-1 back against the move;
+//   beyond that span the recomputation stops at the first entry that comes out unchanged, since
+//   from there on it reads only unchanged cells and that entry.
+// - a diagonal entry of c reads the three cells of its step, whether the two straight entries
+//   of c + d are positive, and the diagonal entry of c + d. Its seeds are the cells whose first
+//   two inputs changed; a changed entry passes the change on to c - d, one row further in the
+//   order in which the table was built, so rows are done in that order, each before the next.
+void GridSearch::update_jump_table(std::span<const Cell> changed) {
+  const int pw = padded_width_;
+  const int ph = padded_height_;
+  const Moves moves = moves_for(Connectivity::kEight, pw);
+  constexpr Span kEmpty{std::numeric_limits<int>::max(), std::numeric_limits<int>::min()};
+  if (row_spans_.size() != static_cast<std::size_t>(ph)) row_spans_.assign(ph, kEmpty);
+  if (column_spans_.size() != static_cast<std::size_t>(pw)) column_spans_.assign(pw, kEmpty);
+  auto entry = [&](int cell) -> JumpDistances& {
+    return jump_table_[static_cast<std::size_t>(cell)];
+  };
+  auto widen = [&](std::vector<Span>& spans, std::vector<int>& dirty, int line, int lines, int low,
+                   int high) {
+    if (line < 1 || line > lines - 2) return;
+    Span& span = spans[static_cast<std::size_t>(line)];
+    if (span.low > span.high) dirty.push_back(line);
+    span.low = std::min(span.low, low);
+    span.high = std::max(span.high, high);
+  };
+  dirty_rows_.clear();
+  dirty_columns_.clear();
+  for (auto& seeds : diagonal_seeds_)
+    seeds.clear();
+  for (const Cell c : changed) {
+    const int x = c.x + 1;
+    const int y = c.y + 1;
+    for (int line = y - 1; line <= y + 1; ++line)
+      widen(row_spans_, dirty_rows_, line, ph, x - 1, x + 1);
+    for (int line = x - 1; line <= x + 1; ++line)
+      widen(column_spans_, dirty_columns_, line, pw, y - 1, y + 1);
+    const int cell = static_cast<int>(padded(c));
+    for (std::size_t k = 4; k < 8; ++k) {
+      const Move& move = moves.move[k];
+      for (const int seed : {cell, cell - move.offset, cell - move.dx, cell - move.dy * pw})
+        diagonal_seeds_[k - 4].push_back(static_cast<std::uint32_t>(seed));
+    }
+  }
+  // Straight move k (0: +x, 1: -x, 2: +y, 3: -y) and the diagonals that test it.
+  constexpr std::array<std::array<std::size_t, 2>, 4> kDiagonalsReading{
+      {{4, 6}, {5, 7}, {4, 5}, {6, 7}}};
+  auto straight_pass = [&](std::size_t k, int base, int stride, int length, Span span) {
+    const Move& move = moves.move[k];
+    const int sign = move.dx + move.dy;  // the move's direction along its line
+    const int low = std::max(span.low, 1);
+    const int high = std::min(span.high, length - 2);
+    for (int position = sign > 0 ? high : low; position >= 1 && position <= length - 2;
+         position -= sign) {
+      const int cell = base + position * stride;
+      const std::int16_t value = jump_entry(k, cell);
+      std::int16_t& stored = entry(cell).steps[k];
+      if (value == stored) {
+        if (sign > 0 ? position < low : position > high) break;
+        continue;
+      }
+      if ((value > 0) != (stored > 0)) {
+        for (const std::size_t diagonal : kDiagonalsReading[k]) {
+          diagonal_seeds_[diagonal - 4].push_back(
+              static_cast<std::uint32_t>(cell - moves.move[diagonal].offset));
+        }
+      }
+      stored = value;
+    }
+  };
+  for (const int row : dirty_rows_) {
+    Span& span = row_spans_[static_cast<std::size_t>(row)];
+    straight_pass(0, row * pw, 1, pw, span);
+    straight_pass(1, row * pw, 1, pw, span);
+    span = kEmpty;
+  }
+  for (const int column : dirty_columns_) {
+    Span& span = column_spans_[static_cast<std::size_t>(column)];
+    straight_pass(2, column, pw, ph, span);
+    straight_pass(3, column, pw, ph, span);
+    span = kEmpty;
+  }
+  for (std::size_t k = 4; k < 8; ++k) {
+    const Move& move = moves.move[k];
+    // The build's order: rows against the move's dy, so that c + d is final before c. The
+    // seeds are put in that order by counting them per row (a cell seeded twice is visited
+    // twice, the second time to no effect).
+    const auto& unordered = diagonal_seeds_[k - 4];
+    row_starts_.assign(static_cast<std::size_t>(ph) + 1, 0);
+    for (const std::uint32_t cell : unordered) {
+      const int row = static_cast<int>(cell) / pw;
+      ++row_starts_[static_cast<std::size_t>(move.dy > 0 ? ph - 1 - row : row) + 1];
+    }
+    for (std::size_t r = 1; r < row_starts_.size(); ++r)
+      row_starts_[r] += row_starts_[r - 1];
+    auto& seeds = ordered_seeds_;
+    seeds.resize(unordered.size());
+    for (const std::uint32_t cell : unordered) {
+      const int row = static_cast<int>(cell) / pw;
+      seeds[row_starts_[static_cast<std::size_t>(move.dy > 0 ? ph - 1 - row : row)]++] = cell;
+    }
+    auto visit = [&](std::uint32_t at) {
+      const int cell = static_cast<int>(at);
+      const std::int16_t value = jump_entry(k, cell);
+      std::int16_t& stored = entry(cell).steps[k];
+      if (value == stored) return;
+      stored = value;
+      next_carry_.push_back(static_cast<std::uint32_t>(cell - move.offset));
+    };
+    carry_.clear();
+    int carry_row = 0;
+    for (std::size_t i = 0; i < seeds.size() || !carry_.empty();) {
+      const int row = carry_.empty() ? static_cast<int>(seeds[i]) / pw : carry_row;
+      next_carry_.clear();
+      for (const std::uint32_t cell : carry_)
+        visit(cell);
+      for (; i < seeds.size() && static_cast<int>(seeds[i]) / pw == row; ++i)
+        visit(seeds[i]);
+      std::swap(carry_, next_carry_);
+      carry_row = row - move.dy;
+    }
+  }
+}
+
+bool GridSearch::same_tables_as(const GridSearch& other) const {
+  auto same_bits = [](const BitRows& a, const BitRows& b) {
+    return a.length == b.length && a.words_per_line == b.words_per_line && a.words == b.words;
+  };
+  return padded_width_ == other.padded_width_ && padded_height_ == other.padded_height_ &&
+         blocked_ == other.blocked_ && legal_moves_ == other.legal_moves_ &&
+         same_bits(rows_, other.rows_) && same_bits(rows_reversed_, other.rows_reversed_) &&
+         same_bits(columns_, other.columns_) &&
+         same_bits(columns_reversed_, other.columns_reversed_) && jump_table_ == other.jump_table_;
+}
+
 // The same jump rules as scan() and jump_diagonal(), tabulated by dynamic programming along
 // each direction: a cell's entry follows from that of the next cell in the direction.
 void GridSearch::build_jump_table() {
@@ -423,11 +596,6 @@ void GridSearch::build_jump_table() {
   auto is_free = [&](int cell) { return blocked_[static_cast<std::size_t>(cell)] == 0; };
   auto entry = [&](int cell) -> JumpDistances& {
     return jump_table_[static_cast<std::size_t>(cell)];
-  };
-  // Continues a run by one step: a jump point one step further, or a wall one step further.
-  // |steps| < the padded side <= kMaxTableSide + 2 fits in 16 bits.
-  auto extend = [](std::int16_t next) {
-    return static_cast<std::int16_t>(next > 0 ? next + 1 : next - 1);
   };
   auto for_cells = [&](int dx, int dy, auto&& visit) {
     // Visit a cell after the cell one step along (dx, dy) from it.
@@ -440,34 +608,67 @@ void GridSearch::build_jump_table() {
       }
     }
   };
-  for (std::size_t k = 0; k < 4; ++k) {  // straight: stop before a wall, or at a forced cell
-    const Move& move = moves.move[k];
-    const int step = move.offset;
-    const int side = move.dx != 0 ? pw : 1;
-    for_cells(move.dx, move.dy, [&](int cell) {
-      const int next = cell + step;
-      const bool forced = (is_free(next + side) && !is_free(next + side - step)) ||
-                          (is_free(next - side) && !is_free(next - side - step));
-      entry(cell).steps[k] = !is_free(next) ? 0 : forced ? 1 : extend(entry(next).steps[k]);
-    });
+  // Straight moves first: a diagonal entry reads the straight entries of the cell it steps to.
+  [&]<std::size_t... k>(std::index_sequence<k...>) {
+    (for_cells(moves.move[k].dx, moves.move[k].dy,
+               [&](int cell) { entry(cell).steps[k] = jump_entry<k>(cell); }),
+     ...);
   }
-  auto straight_index = [](int dx, int dy) -> std::size_t {
-    return dx > 0 ? 0 : dx < 0 ? 1 : dy > 0 ? 2 : 3;
+  (std::make_index_sequence<8>{});
+}
+
+// The one statement of the jump rules as a table entry, for the build and for update().
+// A template on the move, so that the build's inner loops are specialised per direction (a
+// run-time move measured twice the build time).
+template <std::size_t k>
+std::int16_t GridSearch::jump_entry(int cell) const {
+  static constexpr int kDx[8] = {1, -1, 0, 0, 1, -1, 1, -1};  // moves_for()'s order
+  static constexpr int kDy[8] = {0, 0, 1, -1, 1, 1, -1, -1};
+  const int pw = padded_width_;
+  auto is_free = [&](int c) { return blocked_[static_cast<std::size_t>(c)] == 0; };
+  // Continues a run by one step: a jump point one step further, or a wall one step further.
+  // |steps| < the padded side <= kMaxTableSide + 2 fits in 16 bits.
+  auto extend = [](std::int16_t next) {
+    return static_cast<std::int16_t>(next > 0 ? next + 1 : next - 1);
   };
-  for (std::size_t k = 4; k < 8; ++k) {  // diagonal: stop where a straight jump finds a point
-    const Move& move = moves.move[k];
-    const std::size_t along_x = straight_index(move.dx, 0);
-    const std::size_t along_y = straight_index(0, move.dy);
-    for_cells(move.dx, move.dy, [&](int cell) {
-      const int next = cell + move.offset;
-      if (!is_free(next) || !is_free(cell + move.dx) || !is_free(cell + move.dy * pw)) {
-        entry(cell).steps[k] = 0;
-        return;
-      }
-      const JumpDistances& there = entry(next);
-      entry(cell).steps[k] =
-          there.steps[along_x] > 0 || there.steps[along_y] > 0 ? 1 : extend(there.steps[k]);
-    });
+  if (!is_free(cell)) return 0;
+  const int dx = kDx[k];
+  const int dy = kDy[k];
+  const int step = dx + dy * pw;
+  const int next = cell + step;
+  const JumpDistances& there = jump_table_[static_cast<std::size_t>(next)];
+  if constexpr (k < 4) {  // straight: stop before a wall, or at a cell with a forced neighbour
+    if (!is_free(next)) return 0;
+    const int side = dx != 0 ? pw : 1;
+    const bool forced = (is_free(next + side) && !is_free(next + side - step)) ||
+                        (is_free(next - side) && !is_free(next - side - step));
+    return forced ? 1 : extend(there.steps[k]);
+  }
+  // Diagonal: stop where a straight jump from the next cell finds a point.
+  if (!is_free(next) || !is_free(cell + dx) || !is_free(cell + dy * pw)) return 0;
+  const std::size_t along_x = dx > 0 ? 0 : 1;
+  const std::size_t along_y = dy > 0 ? 2 : 3;
+  return there.steps[along_x] > 0 || there.steps[along_y] > 0 ? 1 : extend(there.steps[k]);
+}
+
+std::int16_t GridSearch::jump_entry(std::size_t k, int cell) const {
+  switch (k) {
+    case 0:
+      return jump_entry<0>(cell);
+    case 1:
+      return jump_entry<1>(cell);
+    case 2:
+      return jump_entry<2>(cell);
+    case 3:
+      return jump_entry<3>(cell);
+    case 4:
+      return jump_entry<4>(cell);
+    case 5:
+      return jump_entry<5>(cell);
+    case 6:
+      return jump_entry<6>(cell);
+    default:
+      return jump_entry<7>(cell);
   }
 }
 

@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -119,6 +120,20 @@ class GridSearch final {
   /// jump_point_search_plus() on this grid; 0 before, and 0 for grids too large for it.
   std::size_t jump_table_bytes() const { return jump_table_.size() * sizeof(JumpDistances); }
 
+  /// The grid this search was built on has changed at `changed` (already written into it; a
+  /// cell may be listed more than once). Updates the padded copy, the legal moves, the bit lines
+  /// and, once built, the JPS+ table, touching only what those cells can reach: a straight entry
+  /// is recomputed along its line from the change until it comes out as it was, a diagonal one
+  /// row by row while it changes. Afterwards every query answers exactly as a search newly built
+  /// on the grid would (tested against a rebuild). Allocates nothing once its scratch has grown.
+  void update(std::span<const Cell> changed);
+  /// Frees the JPS+ table; the next jump_point_search_plus() builds it again. For a grid that
+  /// changes faster than it is searched, where keeping the table costs more than the online scan.
+  void drop_jump_table() { std::vector<JumpDistances>().swap(jump_table_); }
+  /// True when both hold the same grid, legal moves, bit lines and JPS+ table: for the tests of
+  /// update(), which must leave nothing different from a rebuild.
+  bool same_tables_as(const GridSearch& other) const;
+
  private:
   /// 16 bytes: f, then h, then the cell, as two integers whose order is the open-set order.
   /// f and h are non-negative, and the bit patterns of non-negative IEEE doubles and floats sort
@@ -147,6 +162,7 @@ class GridSearch final {
   /// fall back to the online scan.
   struct JumpDistances {
     std::int16_t steps[8];
+    friend bool operator==(const JumpDistances&, const JumpDistances&) = default;
   };
   static constexpr int kMaxTableSide = 32766;
   class ScanJumps;
@@ -154,6 +170,12 @@ class GridSearch final {
   template <class Jumps>
   PlanResult jps_search(Cell start, Cell goal, const Jumps& jumps);
   void build_jump_table();
+  void update_jump_table(std::span<const Cell> changed);
+  std::uint8_t legal_moves_at(std::size_t cell) const;
+  /// Entry k of `cell` from the grid and the entries of the cell one step along move k.
+  template <std::size_t k>
+  std::int16_t jump_entry(int cell) const;
+  std::int16_t jump_entry(std::size_t k, int cell) const;
 
   bool check_endpoints(Cell start, Cell goal, PlanResult& result) const;
   PlanResult heap_search(Cell start, Cell goal, Connectivity connectivity, bool use_heuristic,
@@ -200,6 +222,16 @@ class GridSearch final {
   BitRows columns_;        ///< Lines are columns; positions grow with y.
   BitRows columns_reversed_;
   std::vector<JumpDistances> jump_table_;  ///< Per padded cell; JPS+.
+  /// Scratch of update(): per padded line, the lowest and highest changed position (empty when
+  /// low > high), the lines touched, and the diagonal entries still to recompute.
+  struct Span {
+    int low;
+    int high;
+  };
+  std::vector<Span> row_spans_, column_spans_;
+  std::vector<int> dirty_rows_, dirty_columns_;
+  std::vector<std::uint32_t> diagonal_seeds_[4], ordered_seeds_, carry_, next_carry_;
+  std::vector<std::size_t> row_starts_;
   std::vector<NodeState> nodes_;
   std::vector<std::uint32_t> heap_positions_;  ///< Per padded cell, for decrease-key.
   std::uint32_t generation_ = 0;

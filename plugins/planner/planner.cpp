@@ -5,8 +5,11 @@
 #include <optional>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include "grid_search.hpp"
 #include "omniflow/plugin.hpp"
+#include "planning_map.hpp"
 
 namespace {
 
@@ -103,25 +106,47 @@ class Planner final : public omniflow::Node {
       path.status = omniflow::PathStatus::kNoMap;
       return omniflow::Status::ok();
     }
-    // The search state is rebuilt only when a new map arrives (the map is the slow input).
-    if (grid_in_.fresh() || !search_) rebuild(*grid);
+    // A new map is diffed against the last: only changed cells and what they reach are
+    // updated, the search's tables included (planning_map.hpp).
+    if (grid_in_.fresh() || !map_) {
+      if (grid->cells.size() != static_cast<std::size_t>(grid->width_cells) * grid->height_cells) {
+        return omniflow::Status::error(fmt::format("grid of {}x{} cells carries {} values",
+                                                   grid->width_cells, grid->height_cells,
+                                                   grid->cells.size()));
+      }
+      if (apply(*grid) > 0) {
+        // A map that changes before it has answered a few queries is being built: its JPS+
+        // table would be updated at every change and read once (measured at 2 cm: 7-15 ms an
+        // update against 0.1-0.8 ms an online search), so it goes, and jps searches online.
+        if (queries_on_map_ < kQueriesBeforeTable) map_->search().drop_jump_table();
+        queries_on_map_ = 0;
+      }
+    }
+    const planning::Grid& searched = map_->searched();
+    const planning::Grid& mapped = map_->mapped();
     const planning::Cell robot_cell = cell_of(*grid, pose->x_m, pose->z_m);
     planning::Cell target = cell_of(*grid, goal->x_m, goal->z_m);
-    if (grid_.inside(target) && grid_.blocked(target) && goal_tolerance_m_ > 0.0)
+    if (searched.inside(target) && searched.blocked(target) && goal_tolerance_m_ > 0.0)
       target = nearest_free(target, goal_tolerance_m_ / grid->resolution_m);
     // A robot inside the inflation (pushed there, or a map that grew an obstacle beside it)
     // first leaves it by the shortest way through cells that are really free, as Nav2's
     // planners do; only a start in an obstacle itself is refused.
     escape_.clear();
     planning::Cell start = robot_cell;
-    if (grid_.inside(robot_cell) && grid_.blocked(robot_cell) && raw_.free(robot_cell)) {
+    if (searched.inside(robot_cell) && searched.blocked(robot_cell) && mapped.free(robot_cell)) {
       find_escape(robot_cell);
       if (!escape_.empty()) start = escape_.back();
     }
+    planning::GridSearch& search = map_->search();
+    // JPS and JPS+ find the same path with the same expansions (tested), so which one runs is a
+    // matter of speed only: the table once the map holds still, the online scan before.
+    const bool use_table = search.jump_table_bytes() > 0 || queries_on_map_ >= kQueriesBeforeTable;
+    ++queries_on_map_;
     planning::PlanResult result =
-        algorithm_ == Algorithm::kJps        ? search_->jump_point_search_plus(start, target)
-        : algorithm_ == Algorithm::kDijkstra ? search_->dijkstra(start, target, connectivity_)
-                                             : search_->astar(start, target, connectivity_);
+        algorithm_ == Algorithm::kJps ? (use_table ? search.jump_point_search_plus(start, target)
+                                                   : search.jump_point_search(start, target))
+        : algorithm_ == Algorithm::kDijkstra ? search.dijkstra(start, target, connectivity_)
+                                             : search.astar(start, target, connectivity_);
     path.status = to_path_status(result.status);
     if (result.status != planning::PlanStatus::kFound) return omniflow::Status::ok();
     path.length_m = result.length * grid->resolution_m;
@@ -158,9 +183,10 @@ class Planner final : public omniflow::Node {
             static_cast<int>(std::floor((z - grid.origin_z_m) / grid.resolution_m))};
   }
 
-  /// The free cell of grid_ nearest to `goal` within `radius` cells (ties: the first in row
+  /// The searched grid's free cell nearest to `goal` within `radius` cells (ties: the first in row
   /// order, so the choice is deterministic), or `goal` itself when there is none.
   planning::Cell nearest_free(planning::Cell goal, double radius) const {
+    const planning::Grid& searched = map_->searched();
     const int reach = static_cast<int>(std::floor(radius));
     planning::Cell best = goal;
     double best_squared = radius * radius + 1e-9;
@@ -169,7 +195,7 @@ class Planner final : public omniflow::Node {
       for (int dx = -reach; dx <= reach; ++dx) {
         const planning::Cell c{goal.x + dx, goal.y + dy};
         const double squared = static_cast<double>(dx * dx + dy * dy);
-        if (!grid_.free(c) || squared > best_squared || (found && squared == best_squared))
+        if (!searched.free(c) || squared > best_squared || (found && squared == best_squared))
           continue;
         best = c;
         best_squared = squared;
@@ -183,17 +209,19 @@ class Planner final : public omniflow::Node {
   /// `from` to the nearest cell free after it; escape_ holds the cells from `from` to it, or
   /// nothing if the inflated region has no way out.
   void find_escape(planning::Cell from) {
-    const int width = raw_.width();
+    const planning::Grid& searched = map_->searched();
+    const planning::Grid& mapped = map_->mapped();
+    const int width = mapped.width();
     const auto index = [&](planning::Cell c) {
       return static_cast<std::size_t>(c.y) * width + c.x;
     };
-    parent_.assign(static_cast<std::size_t>(width) * raw_.height(), -1);
+    parent_.assign(static_cast<std::size_t>(width) * mapped.height(), -1);
     queue_.clear();
     queue_.push_back(from);
     parent_[index(from)] = static_cast<std::int64_t>(index(from));
     for (std::size_t head = 0; head < queue_.size(); ++head) {
       const planning::Cell c = queue_[head];
-      if (grid_.free(c)) {
+      if (searched.free(c)) {
         for (planning::Cell at = c;;) {
           escape_.push_back(at);
           const auto p = static_cast<std::size_t>(parent_[index(at)]);
@@ -206,8 +234,9 @@ class Planner final : public omniflow::Node {
       for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
           const planning::Cell n{c.x + dx, c.y + dy};
-          if ((dx == 0 && dy == 0) || !raw_.free(n) || parent_[index(n)] >= 0) continue;
-          if (dx != 0 && dy != 0 && (!raw_.free({c.x + dx, c.y}) || !raw_.free({c.x, c.y + dy})))
+          if ((dx == 0 && dy == 0) || !mapped.free(n) || parent_[index(n)] >= 0) continue;
+          if (dx != 0 && dy != 0 &&
+              (!mapped.free({c.x + dx, c.y}) || !mapped.free({c.x, c.y + dy})))
             continue;
           parent_[index(n)] = static_cast<std::int64_t>(index(c));
           queue_.push_back(n);
@@ -216,32 +245,24 @@ class Planner final : public omniflow::Node {
     }
   }
 
-  void rebuild(const omniflow::OccupancyGrid& map) {
-    planning::Grid grid(static_cast<int>(map.width_cells), static_cast<int>(map.height_cells));
-    for (int r = 0; r < grid.height(); ++r) {
-      for (int c = 0; c < grid.width(); ++c) {
-        const std::uint8_t value =
-            map.cells[static_cast<std::size_t>(r) * map.width_cells + static_cast<std::size_t>(c)];
-        const bool blocked = value == omniflow::OccupancyGrid::kUnknown
-                                 ? unknown_is_blocked_
-                                 : value >= omniflow::OccupancyGrid::kBlocked;
-        grid.set_blocked({c, r}, blocked);
-      }
+  /// Brings the planning map to `map`; returns how many searched cells changed (all of them
+  /// for a map of a new size or resolution).
+  std::size_t apply(const omniflow::OccupancyGrid& map) {
+    const auto width = static_cast<int>(map.width_cells);
+    const auto height = static_cast<int>(map.height_cells);
+    // Radii are counted in cells, so a new resolution or size starts a new map.
+    if (!map_ || map_->width() != width || map_->height() != height ||
+        map.resolution_m != resolution_m_) {
+      map_.reset();
+      map_ = std::make_unique<planning::PlanningMap>(
+          width, height,
+          planning::PlanningRules{unknown_is_blocked_, unknown_near_blocked_m_ / map.resolution_m,
+                                  inflation_radius_m_ / map.resolution_m});
+      resolution_m_ = map.resolution_m;
+      map_->update(map.cells);
+      return map_->searched().cell_count();
     }
-    if (!unknown_is_blocked_ && unknown_near_blocked_m_ > 0.0) {
-      // A mapped face of a rack is seen from the aisle; its inside never is. Planning through
-      // that unknown as free cuts the rack's corners, into what the camera has not yet seen.
-      const planning::Grid near =
-          planning::inflate(grid, unknown_near_blocked_m_ / map.resolution_m);
-      for (std::size_t i = 0; i < grid.cell_count(); ++i) {
-        if (map.cells[i] == omniflow::OccupancyGrid::kUnknown && near.blocked(grid.cell(i)))
-          grid.set_blocked(grid.cell(i), true);
-      }
-    }
-    search_.reset();
-    grid_ = planning::inflate(grid, inflation_radius_m_ / map.resolution_m);
-    raw_ = std::move(grid);
-    search_ = std::make_unique<planning::GridSearch>(grid_);
+    return map_->update(map.cells);
   }
 
   Algorithm algorithm_ = Algorithm::kAstar;
@@ -250,10 +271,14 @@ class Planner final : public omniflow::Node {
   bool unknown_is_blocked_ = true;
   double unknown_near_blocked_m_ = 0.0;
   double goal_tolerance_m_ = 0.0;
-  planning::Grid grid_, raw_;  ///< Inflated (searched) and as mapped.
+  /// Queries a map answers unchanged before jps reads it through a JPS+ table.
+  static constexpr std::uint64_t kQueriesBeforeTable = 3;
+  std::unique_ptr<planning::PlanningMap> map_;
+  std::uint64_t queries_on_map_ = 0;  ///< Answered since the map last changed.
+
+  double resolution_m_ = 0.0;
   std::vector<planning::Cell> escape_, queue_;
   std::vector<std::int64_t> parent_;
-  std::unique_ptr<planning::GridSearch> search_;
   omniflow::Input<omniflow::OccupancyGrid> grid_in_;
   omniflow::Input<omniflow::PlanarPose> pose_in_;
   omniflow::Input<omniflow::PlanarPose> goal_in_;

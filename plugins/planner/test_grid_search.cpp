@@ -183,6 +183,81 @@ TEST_CASE("on random small grids JPS+ takes exactly the JPS path, and both match
   CHECK(compared > 1000);
 }
 
+TEST_CASE("an updated search is the same as one rebuilt on the changed grid") {
+  // Random grids, changed many times each: single cells, rectangles (a pallet put down or
+  // taken away, a region first seen), cleared lines and the border. After every update the
+  // padded grid, legal moves, bit lines and JPS+ table must equal a rebuild's, and queries too.
+  std::mt19937 random(77);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  int updates = 0;
+  for (int map = 0; map < 60; ++map) {
+    const int width = 2 + static_cast<int>(unit(random) * 40);
+    const int height = 2 + static_cast<int>(unit(random) * 40);
+    const double density = 0.4 * unit(random);
+    Grid grid(width, height);
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x)
+        grid.set_blocked({x, y}, unit(random) < density);
+    }
+    GridSearch search(grid);
+    // Every fifth map builds its table only at the first query, on a grid already updated.
+    if (map % 5 != 0) search.jump_point_search_plus({0, 0}, {width - 1, height - 1});
+    std::uniform_int_distribution<int> column(0, width - 1);
+    std::uniform_int_distribution<int> row(0, height - 1);
+    for (int round = 0; round < 25; ++round) {
+      std::vector<Cell> changed;
+      const int kind = round % 4;
+      const Cell corner{column(random), row(random)};
+      const int w = kind == 0 ? 1 : 1 + static_cast<int>(unit(random) * 8);
+      const int h = kind == 0 ? 1 : kind == 2 ? 1 : 1 + static_cast<int>(unit(random) * 8);
+      const bool block = unit(random) < 0.5;
+      for (int y = corner.y; y < std::min(height, corner.y + h); ++y) {
+        for (int x = corner.x; x < std::min(width, corner.x + w); ++x) {
+          const Cell c{x, y};
+          // kind 3 toggles each cell, so one update both blocks and frees.
+          const bool value = kind == 3 ? grid.free(c) : block;
+          if (grid.blocked(c) == value) continue;
+          grid.set_blocked(c, value);
+          changed.push_back(c);
+          if (unit(random) < 0.2) changed.push_back(c);  // listed twice: harmless
+        }
+      }
+      search.update(changed);
+      GridSearch rebuilt(grid);
+      if (search.jump_table_bytes() > 0) rebuilt.jump_point_search_plus({0, 0}, {0, 0});
+      INFO("map " << map << " (" << width << "x" << height << ") round " << round);
+      REQUIRE(search.same_tables_as(rebuilt));
+      for (int query = 0; query < 4; ++query) {
+        const Cell start{column(random), row(random)};
+        const Cell goal{column(random), row(random)};
+        const auto updated = search.jump_point_search_plus(start, goal);
+        const auto fresh = rebuilt.jump_point_search_plus(start, goal);
+        REQUIRE(updated.status == fresh.status);
+        CHECK((updated.cells == fresh.cells));
+        CHECK(updated.stats.expanded == fresh.stats.expanded);
+        const auto astar = search.astar(start, goal, Connectivity::kEight);
+        CHECK((astar.cells == rebuilt.astar(start, goal, Connectivity::kEight).cells));
+      }
+      ++updates;
+    }
+  }
+  CHECK(updates == 60 * 25);
+}
+
+TEST_CASE("an update that leaves the table untouched is recognised as a rebuild's") {
+  // same_tables_as() must be able to fail, or the test above proves nothing.
+  Grid grid(12, 9);
+  GridSearch search(grid);
+  search.jump_point_search_plus({0, 0}, {11, 8});
+  grid.set_blocked({5, 4}, true);
+  GridSearch rebuilt(grid);
+  rebuilt.jump_point_search_plus({0, 0}, {11, 8});
+  CHECK_FALSE(search.same_tables_as(rebuilt));
+  const std::vector<Cell> changed{{5, 4}};
+  search.update(changed);
+  CHECK(search.same_tables_as(rebuilt));
+}
+
 TEST_CASE("JPS+ on a grid too long for its 16-bit table falls back to the online scan") {
   Grid grid(40000, 3);
   grid.set_blocked({20000, 1}, true);
