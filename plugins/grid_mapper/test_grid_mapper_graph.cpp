@@ -96,7 +96,8 @@ TEST_CASE("the vision tour's first seconds: a map built as the robot goes") {
   }
 }
 
-TEST_CASE("a recorded vision run replays bit for bit, and a changed mapper parameter is located") {
+TEST_CASE(
+    "a recorded vision run replays bit for bit, and a changed VO or mapper parameter is located") {
   const std::filesystem::path graph =
       std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_vision.yaml";
   const auto dir = omniflow::testing::make_temp_dir("vision-replay");
@@ -114,6 +115,10 @@ TEST_CASE("a recorded vision run replays bit for bit, and a changed mapper param
   CHECK(omniflow::testing::run_cli(
             "replay " + log.string() + " --verify --set mapper.carve_margin_m=0", output) == 6);
   CHECK(output.find("first divergence: node 'mapper', port 'grid'") != std::string::npos);
+  // A changed VO parameter diverges at VO itself, upstream of the mapper.
+  CHECK(omniflow::testing::run_cli(
+            "replay " + log.string() + " --verify --set vo.gradient_threshold=9", output) == 6);
+  CHECK(output.find("first divergence: node 'vo'") != std::string::npos);
   std::filesystem::remove_all(dir);
 }
 
