@@ -34,3 +34,9 @@ target_link_libraries(omniflow-bench-replan PRIVATE omniflow_grid_search omniflo
   CLI11::CLI11 fmt::fmt omniflow_warnings)
 target_compile_definitions(omniflow-bench-replan PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 set_target_properties(omniflow-bench-replan PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+if(OMNIFLOW_BUILD_TESTS)
+  # The benchmark fails when an incrementally updated plan differs from one made from scratch:
+  # on the real warehouse tour, that is an end-to-end check of the planner's map updates.
+  add_test(NAME "planner: re-planning on the warehouse tour equals planning from scratch"
+    COMMAND omniflow-bench-replan --resolutions 0.1,0.05 --scratch-every 3)
+endif()

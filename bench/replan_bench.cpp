@@ -204,7 +204,8 @@ int main(int argc, char** argv) {
   double inflation_m = 0.4, near_m = 0.5;
   int scratch_every = 10;
   app.add_option("--map", map_file, "True map (map_server YAML)")->check(CLI::ExistingFile);
-  app.add_option("--resolutions", resolutions, "Grid resolutions, m")
+  app.add_option("--resolutions", resolutions, "Grid resolutions, m (comma-separated)")
+      ->delimiter(',')
       ->check(CLI::Range(0.005, 1.0));
   app.add_option("--inflation-m", inflation_m, "Robot radius")->check(CLI::Range(0.0, 5.0));
   app.add_option("--unknown-near-blocked-m", near_m, "Unknown near an obstacle counts blocked")
