@@ -116,8 +116,8 @@ class Planner final : public omniflow::Node {
       }
       if (apply(*grid) > 0) {
         // A map that changes before it has answered a few queries is being built: its JPS+
-        // table would be updated at every change and read once (measured at 2 cm: 7-15 ms an
-        // update against 0.1-0.8 ms an online search), so it goes, and jps searches online.
+        // table would be updated at every change and read once (measured at 2 cm: 3-14 ms an
+        // update against 0.04-0.8 ms an online search), so it goes, and jps searches online.
         if (queries_on_map_ < kQueriesBeforeTable) map_->search().drop_jump_table();
         queries_on_map_ = 0;
       }

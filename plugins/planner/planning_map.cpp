@@ -168,10 +168,21 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
     return changes * disc.cells > cells * static_cast<std::size_t>(2 * disc.reach + 1);
   };
 
+  // A layer counted anew may have changed any cell; otherwise only its candidates.
+  bool every_cell = false;
+  auto for_each_candidate = [&](auto&& visit) {
+    if (every_cell) {
+      for (std::size_t i = 0; i < cells; ++i)
+        visit(i);
+    } else {
+      for (const std::uint32_t i : candidates_)
+        visit(i);
+    }
+  };
+
   // Layer 1: the counts of blocked values near each cell, and which cells may change mapped().
   next_stamp();
   candidates_.clear();
-  bool every_cell = false;
   if (near_layer_) {
     std::size_t changes = 0;
     for (const std::uint32_t i : changed_values_)
@@ -205,13 +216,7 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
     mapped_.set_blocked(c, blocked);
     mapped_flips_.push_back(static_cast<std::uint32_t>(i));
   };
-  if (every_cell) {
-    for (std::size_t i = 0; i < cells; ++i)
-      remap(i);
-  } else {
-    for (const std::uint32_t i : candidates_)
-      remap(i);
-  }
+  for_each_candidate(remap);
 
   // Layer 2: inflation by the robot's radius.
   next_stamp();
@@ -234,13 +239,7 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
     searched_.set_blocked(c, blocked);
     searched_changes_.push_back(c);
   };
-  if (every_cell) {
-    for (std::size_t i = 0; i < cells; ++i)
-      research(i);
-  } else {
-    for (const std::uint32_t i : candidates_)
-      research(i);
-  }
+  for_each_candidate(research);
 
   // The search: updated in place, or built anew when most of the grid changed (a first map),
   // where a new build is the cheaper of the two. Either answers every query the same way.
