@@ -60,7 +60,7 @@ nodes:
   # Plans on the mapping worker; unexplored cells count as free until seen, except just behind
   # a mapped obstacle (a rack seen from the aisle goes on behind its face). A goal that the
   # built map puts in an obstacle (VO's drift, or a false obstacle) moves to the nearest
-  # plannable cell within half a metre.
+  # plannable cell within half a metre; a start in one (after a bump), within a metre.
   - name: planner
     plugin: planner
     trigger: goal
@@ -71,6 +71,7 @@ nodes:
       unknown_is_blocked: false
       unknown_near_blocked_m: 0.5
       goal_tolerance_m: 0.5
+      start_tolerance_m: 1.0    # an estimate in a mapped obstacle (after a bump) plans its way out
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
 
   - name: controller
@@ -120,6 +121,10 @@ nodes:
     group: localisation
     params:
       planar_motion: true
+      # Beyond the paper, measured but not yet on: the racks' and walls' lines bound the
+      # heading's drift (plugins/direct_vo/README.md, "Heading from the building's lines"), but
+      # the tour's outcome is not yet better with it (plugins/grid_mapper/README.md).
+      manhattan_heading: false
       camera_height_m: {file: ../config/robot.yaml, key: camera.height_m}
       origin_x_m: 2.0        # the loading bay: where the robot starts
       origin_z_m: 1.5

@@ -169,13 +169,17 @@ TEST_CASE("direct VO tracks without allocating once its slots have their size") 
   // vo_warehouse_sim: camera_sim and direct_vo at 60 Hz on a worker. The first frame sizes the
   // VO (its one allocation); the warm-up (6 s) takes it through initialisation and several
   // keyframes, so every keyframe-point slot has been written; then 3 s are counted: tracking,
-  // depth updates and keyframes.
+  // depth updates and keyframes (and, with manhattan_heading, each keyframe's heading from its
+  // lines).
   for (int threads : {1, 3}) {
-    INFO(threads << " threads");
-    std::string errors;
-    auto graph = omniflow::testing::resolve_file(
-        std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/vo_warehouse_sim.yaml", errors,
-        {"scheduler.threads=" + std::to_string(threads), "mission.report_png=''"});
-    CHECK(count_allocations(std::move(graph), errors, 6000) == 0);
+    for (const char* manhattan : {"false", "true"}) {
+      INFO(threads << " threads, manhattan_heading " << manhattan);
+      std::string errors;
+      auto graph = omniflow::testing::resolve_file(
+          std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/vo_warehouse_sim.yaml", errors,
+          {"scheduler.threads=" + std::to_string(threads), "mission.report_png=''",
+           std::string("vo.manhattan_heading=") + manhattan});
+      CHECK(count_allocations(std::move(graph), errors, 6000) == 0);
+    }
   }
 }

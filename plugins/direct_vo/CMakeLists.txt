@@ -4,7 +4,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 omniflow_find_opencv(core features2d calib3d)
 
 add_library(omniflow_direct_vo_core STATIC visual_odometry.cpp image_pyramid.cpp
-  point_selection.cpp two_view.cpp)
+  point_selection.cpp two_view.cpp manhattan_heading.cpp)
 target_include_directories(omniflow_direct_vo_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(omniflow_direct_vo_core PUBLIC omniflow_plugin_api Eigen3::Eigen
   PRIVATE omniflow_warnings omniflow::opencv_core omniflow::opencv_features2d

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <memory>
 #include <optional>
+#include <string>
 
 #include <fmt/format.h>
 
@@ -106,6 +107,26 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
     {"two_view_max_frames", ParamType::kInt, "", "30", 0, 100000, nullptr,
      "Without wheels, the paper's start may finish the initialisation only after two views have "
      "not qualified for this many frames (it may be at rest before: a still camera is tracked)"},
+    {"max_wheel_disagreement", ParamType::kDouble, "", "0.3", 0, 10, nullptr,
+     "With wheels: a frame whose distance from its keyframe differs from the wheels' by more "
+     "than this share is tracked again with its optical centre from the wheels (a keyframe "
+     "whose depths converged wrong); 0: off"},
+    {"manhattan_heading", ParamType::kBool, "", "false", 0, 0, nullptr,
+     "Beyond the paper: correct each new keyframe's heading toward the building's axes as the "
+     "vanishing directions of its image's horizontal lines show them (rack beams, shelf edges, "
+     "the foot of the walls); bounds the heading's drift. Needs planar_motion (a level camera)"},
+    {"manhattan_axes_yaw_rad", ParamType::kDouble, "rad", "0", -3.15, 3.15, nullptr,
+     "The building's axes in the world frame: world x turned by this"},
+    {"manhattan_search_rad", ParamType::kDouble, "rad", "0.07", 0.005, 0.7, nullptr,
+     "Largest heading error searched for in one keyframe's lines (under 45 degrees)"},
+    {"manhattan_stddev_rad", ParamType::kDouble, "rad", "0.007", 1e-5, 1, nullptr,
+     "Standard deviation of one keyframe's heading measurement"},
+    {"manhattan_min_contrast", ParamType::kDouble, "", "1", 0, 1000, nullptr,
+     "A measurement's histogram peak over its mean, minus 1, at least this (too few of the "
+     "building's lines in view otherwise)"},
+    {"heading_drift_per_keyframe_rad", ParamType::kDouble, "rad", "0.002", 1e-6, 1, nullptr,
+     "Standard deviation of VO's heading drift over one keyframe (the heading filter's process "
+     "noise)"},
     {"keyframe_points_every_frames", ParamType::kInt, "", "6", 0, 100000, nullptr,
      "Also publish the current keyframe's converged points every this many tracked frames "
      "(same sequence number: a mapper replaces them), so that obstacles ahead are mapped before "
@@ -178,6 +199,18 @@ class DirectVoNode final : public omniflow::Node {
     settings_.two_view_min_parallax_rad = p.get_double("two_view_min_parallax_rad");
     settings_.two_view_max_homography_share = p.get_double("two_view_max_homography_share");
     settings_.two_view_max_frames = static_cast<int>(p.get_int("two_view_max_frames"));
+    settings_.max_wheel_disagreement = p.get_double("max_wheel_disagreement");
+    settings_.manhattan_heading = p.get_bool("manhattan_heading");
+    settings_.manhattan.axes_yaw_rad = p.get_double("manhattan_axes_yaw_rad");
+    settings_.manhattan.search_rad = p.get_double("manhattan_search_rad");
+    settings_.manhattan.min_contrast = p.get_double("manhattan_min_contrast");
+    settings_.manhattan_stddev_rad = p.get_double("manhattan_stddev_rad");
+    settings_.heading_drift_per_keyframe_rad = p.get_double("heading_drift_per_keyframe_rad");
+    if (settings_.manhattan_heading && !settings_.planar_motion) {
+      return omniflow::Status::error(
+          "manhattan_heading needs planar_motion: true (the heading it corrects is a turn about "
+          "the floor's normal)");
+    }
     if (settings_.min_inverse_depth >= settings_.max_inverse_depth) {
       return omniflow::Status::error(
           fmt::format("min_inverse_depth ({}) must be below max_inverse_depth ({})",
@@ -211,10 +244,18 @@ class DirectVoNode final : public omniflow::Node {
         stderr,
         "direct_vo: {} frames, {} with a pose ({:.1f} %), {} lost, {} keyframes, {} with the "
         "position from the wheels, last scale correction {:.4f} +- {:.4f}, {} depths restarted, {} "
-        "two-view initialisations, image noise {:.2f} grey levels\n",
+        "two-view initialisations, {} frames with the position from the wheels because the "
+        "images disagreed, image noise {:.2f} grey levels{}\n",
         frames_, tracked_, frames_ ? 100.0 * tracked_ / frames_ : 0.0, lost_, keyframes_,
         wheel_assisted_, last_scale_, last_scale_stddev_, vo_ ? vo_->depth_resets() : 0,
-        vo_ ? vo_->two_view_initialisations() : 0, vo_ ? vo_->image_noise() : 0.0);
+        vo_ ? vo_->two_view_initialisations() : 0, vo_ ? vo_->wheel_overrides() : 0,
+        vo_ ? vo_->image_noise() : 0.0,
+        settings_.manhattan_heading && vo_
+            ? fmt::format(", {} heading corrections from the building's axes ({} refused, {} "
+                          "resets after three refusals on one side)",
+                          vo_->heading_corrections(), vo_->heading_rejections(),
+                          vo_->heading_resets())
+            : std::string());
     if (frames_ == 0 && lost_is_failure_) {
       // Not one image in the whole run: whatever drove the robot, it was not vision (in
       // realtime, a camera that misses its deadline on every frame delivers none).

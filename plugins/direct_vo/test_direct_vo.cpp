@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <random>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -755,4 +756,176 @@ TEST_CASE("a recorded VO run replays bit for bit, and a changed VO parameter is 
   }
   CHECK(poses >= 75);
   std::filesystem::remove_all(dir);
+}
+
+namespace {
+
+/// Edges of ideal horizontal lines along the building's axes, as a level camera at `pose` sees
+/// them: lines every 1.5 m on both sides and ahead, at five heights.
+void add_building_lines(vo::ManhattanHeading& heading, const vo::GroundPose& pose,
+                        double axes_yaw_rad) {
+  const vo::SE3 camera_from_world = vo::camera_pose_in_world(pose, 0.3).inverse();
+  const double c = std::cos(axes_yaw_rad), s = std::sin(axes_yaw_rad);
+  const Eigen::Vector3d along(c, 0, s), across(-s, 0, c);
+  for (int axis = 0; axis < 2; ++axis) {
+    const Eigen::Vector3d direction = axis == 0 ? along : across;
+    const Eigen::Vector3d offset_direction = axis == 0 ? across : along;
+    for (double offset = -6.0; offset <= 6.0; offset += 1.5) {
+      for (double height : {0.0, 0.5, 1.1, 2.0, 3.2}) {
+        for (double t = -10.0; t <= 10.0; t += 0.05) {
+          const Eigen::Vector3d p = Eigen::Vector3d(pose.x_m, -height, pose.z_m) +
+                                    offset * offset_direction + t * direction;
+          const Eigen::Vector3d a = camera_from_world * p;
+          const Eigen::Vector3d b = camera_from_world * (p + 1e-3 * direction);
+          if (a.z() < 0.2 || b.z() < 0.2) continue;
+          const double xa = a.x() / a.z(), ya = a.y() / a.z();
+          if (std::abs(xa) > 1.0 || std::abs(ya) > 0.75) continue;
+          heading.add_edge(xa, ya, b.x() / b.z() - xa, b.y() / b.z() - ya, 1.0);
+        }
+      }
+    }
+  }
+}
+
+/// Free within 0.5 m: where the robot can stand.
+bool clear_of_obstacles(double x_m, double z_m) {
+  const omniflow::OccupancyGrid& grid = warehouse().grid;
+  for (double dz = -0.5; dz <= 0.5; dz += 0.1) {
+    for (double dx = -0.5; dx <= 0.5; dx += 0.1) {
+      const auto cx =
+          static_cast<long>(std::floor((x_m + dx - grid.origin_x_m) / grid.resolution_m));
+      const auto cz =
+          static_cast<long>(std::floor((z_m + dz - grid.origin_z_m) / grid.resolution_m));
+      if (cx < 0 || cz < 0 || cx >= static_cast<long>(grid.width_cells) ||
+          cz >= static_cast<long>(grid.height_cells) ||
+          grid.cells[static_cast<std::size_t>(cz) * grid.width_cells +
+                     static_cast<std::size_t>(cx)] != omniflow::OccupancyGrid::kFree)
+        return false;
+    }
+  }
+  return true;
+}
+
+vo::Settings manhattan_settings() {
+  vo::Settings s = settings();
+  s.planar_motion = true;
+  s.manhattan_heading = true;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("ideal lines of the building give the heading error exactly, modulo 90 degrees") {
+  for (double axes : {0.0, 0.4}) {
+    for (double theta : {0.0, 0.785, 1.2, -2.05, 3.0}) {
+      for (double error_deg : {0.0, 0.7, -3.0}) {
+        vo::ManhattanSettings settings;
+        settings.axes_yaw_rad = axes;
+        vo::ManhattanHeading heading(settings, 20000);
+        const vo::GroundPose pose{10.0, 5.0, theta};
+        add_building_lines(heading, pose, axes);
+        const auto m = heading.measure(theta + error_deg * M_PI / 180.0);
+        INFO("axes " << axes << " theta " << theta << " error " << error_deg);
+        REQUIRE(m.has_value());
+        CHECK(std::abs(m->error_rad * 180.0 / M_PI - error_deg) < 0.02);
+        CHECK(m->edges > 1000);
+      }
+    }
+  }
+}
+
+TEST_CASE("the heading measurement refuses what it cannot tell") {
+  vo::ManhattanSettings settings;
+  const vo::GroundPose pose{10.0, 5.0, 0.3};
+  SECTION("an error beyond the search") {
+    vo::ManhattanHeading heading(settings, 20000);
+    add_building_lines(heading, pose, 0.0);
+    CHECK_FALSE(heading.measure(0.3 + 0.2).has_value());
+  }
+  SECTION("too few edges") {
+    settings.min_edges = 50;
+    vo::ManhattanHeading heading(settings, 20000);
+    for (int i = 0; i < 49; ++i)
+      heading.add_edge(0.3, -0.2 - 0.001 * i, 1.0, 0.1, 1.0);
+    CHECK_FALSE(heading.measure(0.3).has_value());
+  }
+  SECTION("edges in every direction: no peak") {
+    vo::ManhattanHeading heading(settings, 20000);
+    std::mt19937 random(3);
+    std::uniform_real_distribution<double> position(-0.9, 0.9), angle(-M_PI, M_PI);
+    for (int i = 0; i < 5000; ++i) {
+      const double a = angle(random);
+      heading.add_edge(position(random), position(random), std::cos(a), std::sin(a), 1.0);
+    }
+    CHECK_FALSE(heading.measure(0.3).has_value());
+  }
+  SECTION("vertical edges (the world's verticals) do not vote") {
+    vo::ManhattanHeading heading(settings, 20000);
+    for (int i = 0; i < 1000; ++i)
+      heading.add_edge(-0.8 + 0.0016 * i, 0.3, 0.0, 1.0, 1.0);
+    CHECK(heading.edges() == 0);
+  }
+}
+
+TEST_CASE("the building's lines measure a keyframe's heading error in rendered views") {
+  Camera camera;
+  const vo::Settings s = manhattan_settings();
+  // Poses anywhere the robot can stand, headings of every kind.
+  std::mt19937 random(5);
+  std::uniform_real_distribution<double> x(1.0, 29.0), z(1.0, 19.0), heading(-3.14, 3.14);
+  int measured = 0, tried = 0;
+  double squared = 0.0, worst = 0.0;
+  for (int i = 0; i < 60; ++i) {
+    vo::GroundPose pose{x(random), z(random), heading(random)};
+    while (!clear_of_obstacles(pose.x_m, pose.z_m))
+      pose = {x(random), z(random), heading(random)};
+    vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+    (void)odometry.process(camera.render(pose).data(), 640, &pose);
+    for (double error_deg : {0.0, 1.5, -3.0}) {
+      vo::GroundPose wrong = pose;
+      wrong.theta_rad += error_deg * M_PI / 180.0;
+      const auto m = odometry.measure_heading(vo::camera_pose_in_world(wrong, s.camera_height_m));
+      ++tried;
+      if (!m) continue;
+      ++measured;
+      const double miss = m->error_rad * 180.0 / M_PI - error_deg;
+      squared += miss * miss;
+      worst = std::max(worst, std::abs(miss));
+    }
+  }
+  const double rms = std::sqrt(squared / std::max(1, measured));
+  fmt::print(
+      "manhattan heading on rendered views: {} of {} measured, RMS error {:.2f} deg, worst "
+      "{:.2f} deg\n",
+      measured, tried, rms, worst);
+  // Measured 126 of 180, 0.37 deg RMS, 1.28 deg worst; with the tracker's central differences
+  // instead of Scharr's kernel, 2.3 deg RMS and 5.6 deg worst.
+  CHECK(measured > tried / 2);
+  CHECK(rms < 0.6);
+  CHECK(worst < 2.0);
+}
+
+TEST_CASE("a building off the assumed axes gives no heading measurement from its lines") {
+  // The warehouse's lines lie 20 degrees from where manhattan_axes_yaw_rad says, far beyond the
+  // search: a view finds no peak, or rarely a spurious one, which the filter's gate meets.
+  Camera camera;
+  vo::Settings s = manhattan_settings();
+  s.manhattan.axes_yaw_rad = 20.0 * M_PI / 180.0;
+  int measured = 0;
+  for (int i = 0; i < 8; ++i) {
+    const vo::GroundPose pose{6.0 + 2.0 * i, 8.75, 0.1 * i};  // down the middle aisle
+    REQUIRE(clear_of_obstacles(pose.x_m, pose.z_m));
+    vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+    (void)odometry.process(camera.render(pose).data(), 640, &pose);
+    measured += odometry.measure_heading(vo::camera_pose_in_world(pose, s.camera_height_m)) ? 1 : 0;
+  }
+  CHECK(measured <= 2);
+}
+
+TEST_CASE("manhattan_heading needs planar motion") {
+  vo::Settings s = settings();
+  s.manhattan_heading = true;
+  s.planar_motion = false;
+  CHECK_THROWS_WITH(vo::DirectVisualOdometry(s, 640, 480, Camera::intrinsics()),
+                    Catch::Contains("planar_motion"));
 }

@@ -11,6 +11,17 @@
 namespace omniflow::direct_vo {
 
 namespace {
+// The heading's edges: a 5 x 5 structure tensor at every third pixel of the full image, kept
+// where its coherence is at least 0.9 and its RMS gradient at least 4 grey levels a pixel.
+// Measured on 60 rendered warehouse views (test_direct_vo, "the building's lines"): RMS error
+// 0.37 degrees; level 1, or a 3 x 3 window, did worse.
+constexpr int kHeadingWindowRadius = 2;
+constexpr int kHeadingStep = 3;
+constexpr double kHeadingMinCoherence = 0.9;
+constexpr double kHeadingMinGradient = 4.0;
+}  // namespace
+
+namespace {
 using Matrix8d = Eigen::Matrix<double, 8, 8>;
 using Vector8d = Eigen::Matrix<double, 8, 1>;
 using Matrix26d = Eigen::Matrix<double, 2, 6>;
@@ -58,6 +69,13 @@ DirectVisualOdometry::DirectVisualOdometry(const Settings& settings, int width, 
   current_.reserve(static_cast<std::size_t>(settings.point_count));
   noise_histogram_.resize(ImagePyramid::kNoiseHistogramBins);
   photometric_noise_ = settings.photometric_noise;
+  if (settings.manhattan_heading) {
+    if (!settings.planar_motion) {
+      throw std::invalid_argument(
+          "manhattan_heading needs planar_motion: the heading is a turn about the floor's normal");
+    }
+    manhattan_.emplace(settings.manhattan, static_cast<std::size_t>(width) * height / 4);
+  }
   if (settings.two_view_initialisation) {
     two_view_ = std::make_unique<TwoViewInitializer>(intrinsics, width, height, kTwoViewFeatures);
   }
@@ -712,6 +730,95 @@ void DirectVisualOdometry::finish_keyframe(double correction) {
   mappable_points_in_world(correction, finished_);
 }
 
+std::optional<HeadingMeasurement> DirectVisualOdometry::measure_heading(
+    const SE3& world_from_camera) {
+  if (!manhattan_) return std::nullopt;
+  // Each point's edge direction from the structure tensor of the level-0 gradients around it
+  // (5 x 5): steadier than one pixel's gradient, and its coherence tells a line from a corner or
+  // noise.
+  manhattan_->clear();
+  const Intrinsics& k = level_intrinsics_[0];
+  const int radius = kHeadingWindowRadius, step = kHeadingStep;
+  // Scharr's kernel is 32 times a unit gradient.
+  const double min_trace =
+      32.0 * 32.0 * kHeadingMinGradient * kHeadingMinGradient * (2 * radius + 1) * (2 * radius + 1);
+  for (int v = radius + 1; v < height_ - radius - 1; v += step) {
+    for (int u = radius + 1; u < width_ - radius - 1; u += step) {
+      double xx = 0.0, xy = 0.0, yy = 0.0;
+      for (int dy = -radius; dy <= radius; ++dy) {
+        for (int dx = -radius; dx <= radius; ++dx) {
+          // Scharr's kernel, not the tracker's central differences: these bend an edge's
+          // direction by up to 2-3 degrees (measured on the warehouse's brick rows), Scharr's
+          // was designed for the direction.
+          const auto at = [&](int ox, int oy) {
+            return static_cast<double>(keyframe_image_.at(0, u + dx + ox, v + dy + oy).intensity);
+          };
+          const double gx = 3.0 * (at(1, -1) - at(-1, -1)) + 10.0 * (at(1, 0) - at(-1, 0)) +
+                            3.0 * (at(1, 1) - at(-1, 1));
+          const double gy = 3.0 * (at(-1, 1) - at(-1, -1)) + 10.0 * (at(0, 1) - at(0, -1)) +
+                            3.0 * (at(1, 1) - at(1, -1));
+          xx += gx * gx;
+          xy += gx * gy;
+          yy += gy * gy;
+        }
+      }
+      const double trace = xx + yy;
+      if (!(trace >= min_trace)) continue;
+      const double coherence = std::sqrt((xx - yy) * (xx - yy) + 4.0 * xy * xy) / trace;
+      if (coherence < kHeadingMinCoherence) continue;
+      const double gradient_angle = 0.5 * std::atan2(2.0 * xy, xx - yy);
+      // The tangent, perpendicular to the gradient, in normalised image units.
+      manhattan_->add_edge((u - k.cx) / k.fx, (v - k.cy) / k.fy, -std::sin(gradient_angle) / k.fx,
+                           std::cos(gradient_angle) / k.fy, coherence);
+    }
+  }
+  return manhattan_->measure(ground_pose_of_camera(world_from_camera).theta_rad);
+}
+
+// A one-state Kalman filter on the heading's error: VO adds heading_drift_per_keyframe_rad^2 of
+// variance a keyframe, a measurement adds manhattan_stddev_rad^2, and one beyond 3 sigma of both
+// is refused (lines that are not on the building's axes, or too few to tell).
+double DirectVisualOdometry::correct_heading(FrameResult& result) {
+  if (!manhattan_) return 0.0;
+  const double drift = settings_.heading_drift_per_keyframe_rad;
+  heading_variance_ += drift * drift;
+  result.heading_measurement = measure_heading(world_from_keyframe_);
+  if (!result.heading_measurement) return 0.0;
+  const double error = result.heading_measurement->error_rad;
+  const double innovation_variance =
+      heading_variance_ + settings_.manhattan_stddev_rad * settings_.manhattan_stddev_rad;
+  if (error * error > 9.0 * innovation_variance) {
+    // Refused measurements that keep agreeing with each other mean that the heading itself
+    // jumped (tracking lost and coasted on the wheels): after the third in a row on one side,
+    // the error's variance is raised to what they say, and this one is fused.
+    const bool same_side = refused_in_a_row_ == 0 || (error > 0.0) == (refused_sum_rad_ > 0.0);
+    refused_in_a_row_ = same_side ? refused_in_a_row_ + 1 : 1;
+    refused_sum_rad_ = same_side ? refused_sum_rad_ + error : error;
+    if (refused_in_a_row_ < kRefusalsBeforeReset) {
+      ++heading_rejections_;
+      return 0.0;
+    }
+    const double mean = refused_sum_rad_ / refused_in_a_row_;
+    heading_variance_ = std::max(heading_variance_, mean * mean);
+    ++heading_resets_;
+  }
+  refused_in_a_row_ = 0;
+  refused_sum_rad_ = 0.0;
+  const double gain = heading_variance_ / (heading_variance_ + settings_.manhattan_stddev_rad *
+                                                                   settings_.manhattan_stddev_rad);
+  const double correction = gain * error;
+  heading_variance_ *= 1.0 - gain;
+  ++heading_corrections_;
+  // The new keyframe turned by -correction about the vertical through its optical centre: its
+  // position keeps what was travelled, its points (in its own frame) follow.
+  const double c = std::cos(correction), s = std::sin(correction);
+  Eigen::Matrix3d turn;
+  turn << c, 0, s, 0, 1, 0, -s, 0, c;
+  world_from_keyframe_.rotation = turn * world_from_keyframe_.rotation;
+  world_from_keyframe_.normalize();
+  return correction;
+}
+
 // The floor under a level camera (the paper's mounting: the OXZ plane parallel to the ground):
 // in the keyframe's own camera frame it is the plane y = h, whatever the keyframe's pose. The
 // converged points well below the horizon are mostly floor; the floor is the lowest surface,
@@ -977,7 +1084,26 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
       odometry_prediction.has_value() &&
       (converged_before < 2 * settings_.min_inliers ||
        converged_before < settings_.init_converged_share * static_cast<double>(points_.size()));
-  const bool trusted = track(prediction, frame_from_keyframe_, pose, alpha, beta, evaluation);
+  bool trusted = track(prediction, frame_from_keyframe_, pose, alpha, beta, evaluation);
+  // The images against the wheels over the keyframe interval. After a turn in place, a new
+  // keyframe's depths can converge into a wrong minimum, and the images then give a third of
+  // the true speed for a second (seen in closed loop: 0.3 m of position error in 1.3 s). Wheel
+  // slip is a few percent; a larger disagreement than max_wheel_disagreement is the images'
+  // error, and the frame is tracked again with its optical centre from the wheels.
+  if (trusted && !fix_translation_ && odometry && keyframe_odometry_ && has_odometry_ &&
+      settings_.max_wheel_disagreement > 0.0) {
+    const double wheel_m = odometry_motion(*keyframe_odometry_, *odometry).translation.norm();
+    const double images_m = pose.translation.norm();
+    if (wheel_m >= settings_.min_scale_baseline_m &&
+        std::abs(std::log(std::max(images_m, 1e-9) / wheel_m)) >
+            std::log1p(settings_.max_wheel_disagreement)) {
+      fix_translation_ = true;
+      ++wheel_overrides_;
+      alpha = alpha_;
+      beta = beta_;
+      trusted = track(prediction, frame_from_keyframe_, pose, alpha, beta, evaluation);
+    }
+  }
   // Without wheels, two views initialise as soon as they qualify: the paper's start from
   // mu = 1 may follow a large first motion into a wrong minimum without noticing (tested), and
   // it stays for what two views refuse (a rotation, a camera at rest). A frame the direct
@@ -1085,9 +1211,10 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
     result.keyframe_finished = true;
     world_from_keyframe_ = world_from_keyframe_ * pose.inverse().scaled(correction);
     world_from_keyframe_.normalize();
+    make_keyframe(pose);
+    result.heading_correction_rad = correct_heading(result);
     result.world_from_camera = world_from_keyframe_;
     result.robot = ground_pose_of_camera(result.world_from_camera);
-    make_keyframe(pose);
     if (correction != 1.0) {
       for (Point& point : points_) {
         point.inverse_depth = static_cast<float>(point.inverse_depth / correction);

@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 
 #include "image_pyramid.hpp"
+#include "manhattan_heading.hpp"
 #include "omniflow/messages.hpp"
 #include "point_selection.hpp"
 #include "se3.hpp"
@@ -82,6 +83,17 @@ struct Settings final {
   int two_view_max_frames = 30;  ///< Frames two views have before the paper's start may finish.
   /// T_g and sigma_I rise with the keyframe image's measured noise (make_keyframe()).
   bool adapt_to_noise = true;
+  /// With wheels: a frame whose distance from its keyframe differs from the wheels' by more than
+  /// this share (and the wheels moved at least min_scale_baseline_m) is tracked again with its
+  /// optical centre from the wheels; 0 turns the check off.
+  double max_wheel_disagreement = 0.3;
+  /// Beyond the paper: each new keyframe's heading is corrected toward the building's axes as
+  /// its image's lines show them (manhattan_heading.hpp), which bounds the heading's drift. Needs
+  /// planar_motion (a level camera: the horizon is known).
+  bool manhattan_heading = false;
+  ManhattanSettings manhattan;
+  double manhattan_stddev_rad = 0.007;            ///< One measurement's error.
+  double heading_drift_per_keyframe_rad = 0.002;  ///< VO's heading random walk per keyframe.
 };
 
 struct FrameResult final {
@@ -96,6 +108,10 @@ struct FrameResult final {
   std::uint32_t lost_frames = 0;
   bool keyframe_finished = false;  ///< finished_keyframe_points() holds a replaced keyframe.
   bool wheel_assisted = false;     ///< The optical centre came from the wheels this frame.
+  /// manhattan_heading: the new keyframe's measured heading error, and the correction applied
+  /// (radians; the keyframe is turned by -correction).
+  std::optional<HeadingMeasurement> heading_measurement;
+  double heading_correction_rad = 0.0;
 };
 
 class DirectVisualOdometry final {
@@ -156,6 +172,18 @@ class DirectVisualOdometry final {
   std::uint64_t depth_resets() const { return depth_resets_; }
   /// Initialisations by two views (two_view_initialisation) since construction.
   std::uint64_t two_view_initialisations() const { return two_view_initialisations_; }
+  /// The heading error that the current keyframe image's lines show for a camera at
+  /// `world_from_camera` (manhattan_heading.hpp), with the settings' manhattan part; nothing
+  /// without manhattan_heading or when the lines do not tell. Allocates nothing.
+  std::optional<HeadingMeasurement> measure_heading(const SE3& world_from_camera);
+  /// Frames whose optical centre came from the wheels because the images disagreed with them by
+  /// more than max_wheel_disagreement.
+  std::uint64_t wheel_overrides() const { return wheel_overrides_; }
+  /// manhattan_heading: measurements that corrected the heading, and those refused by the gate.
+  std::uint64_t heading_corrections() const { return heading_corrections_; }
+  std::uint64_t heading_rejections() const { return heading_rejections_; }
+  /// ...and the times three refusals in a row on one side reset the heading's variance.
+  std::uint64_t heading_resets() const { return heading_resets_; }
   /// The current keyframe image's measured noise standard deviation, grey levels.
   double image_noise() const { return image_noise_; }
 
@@ -188,6 +216,9 @@ class DirectVisualOdometry final {
   void begin_two_view_initialisation(const std::uint8_t* image, int stride_bytes);
   void make_keyframe(const std::optional<SE3>& new_from_old);
   void finish_keyframe(double correction);
+  /// manhattan_heading: measures the new keyframe's heading error from its edges, fuses it into
+  /// the heading's error estimate and turns the keyframe by the correction; returns it (radians).
+  double correct_heading(FrameResult& result);
   /// The mappable points of the current keyframe in the world frame (eq. 4), their depths
   /// times `correction`.
   void mappable_points_in_world(double correction, std::vector<Eigen::Vector3f>& out) const;
@@ -250,6 +281,13 @@ class DirectVisualOdometry final {
   bool two_view_pending_ = false;  ///< The keyframe is a first view still waiting for a second.
   int frames_since_keyframe_ = 0;
   std::uint64_t two_view_initialisations_ = 0;
+  std::optional<ManhattanHeading> manhattan_;
+  double heading_variance_ = 0.0;  ///< Of the heading's error since the last correction, rad^2.
+  static constexpr int kRefusalsBeforeReset = 3;
+  int refused_in_a_row_ = 0;
+  double refused_sum_rad_ = 0.0;
+  std::uint64_t wheel_overrides_ = 0;
+  std::uint64_t heading_corrections_ = 0, heading_rejections_ = 0, heading_resets_ = 0;
   std::vector<std::uint32_t> noise_histogram_;
   double image_noise_ = 0.0;        ///< The current keyframe's measured noise, grey levels.
   double photometric_noise_ = 3.0;  ///< sigma_I in use (settings, or the measured noise).

@@ -29,6 +29,10 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"goal_tolerance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "A goal in a blocked or inflated cell is moved to the nearest plannable cell within this "
      "distance (as Nav2's planners' tolerance); 0: such a goal is refused"},
+    {"start_tolerance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
+     "A start in an obstacle of the map (a built map's false obstacle, or an estimate that "
+     "drifted into a wall) first goes straight to the nearest plannable cell within this "
+     "distance; 0: such a start is refused"},
     {"unknown_near_blocked_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "When unknown cells count as free: those within this distance of a blocked cell count as "
      "blocked (an obstacle seen from one side goes on behind its face)"},
@@ -81,6 +85,7 @@ class Planner final : public omniflow::Node {
     unknown_is_blocked_ = p.get_bool("unknown_is_blocked");
     unknown_near_blocked_m_ = p.get_double("unknown_near_blocked_m");
     goal_tolerance_m_ = p.get_double("goal_tolerance_m");
+    start_tolerance_m_ = p.get_double("start_tolerance_m");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
     goal_in_ = context.input<omniflow::PlanarPose>("goal");
@@ -136,6 +141,16 @@ class Planner final : public omniflow::Node {
     if (searched.inside(robot_cell) && searched.blocked(robot_cell) && mapped.free(robot_cell)) {
       find_escape(robot_cell);
       if (!escape_.empty()) start = escape_.back();
+    } else if (searched.inside(robot_cell) && searched.blocked(robot_cell) &&
+               start_tolerance_m_ > 0.0) {
+      // The robot cannot stand in an obstacle, so the map (or the estimate) is wrong here: the
+      // way out is the straight one to the nearest plannable cell.
+      const planning::Cell out = nearest_free(robot_cell, start_tolerance_m_ / grid->resolution_m);
+      if (out != robot_cell) {
+        escape_.push_back(robot_cell);
+        escape_.push_back(out);
+        start = out;
+      }
     }
     planning::GridSearch& search = map_->search();
     // JPS and JPS+ find the same path with the same expansions (tested), so which one runs is a
@@ -271,6 +286,7 @@ class Planner final : public omniflow::Node {
   bool unknown_is_blocked_ = true;
   double unknown_near_blocked_m_ = 0.0;
   double goal_tolerance_m_ = 0.0;
+  double start_tolerance_m_ = 0.0;
   /// Queries a map answers unchanged before jps reads it through a JPS+ table.
   static constexpr std::uint64_t kQueriesBeforeTable = 3;
   std::unique_ptr<planning::PlanningMap> map_;

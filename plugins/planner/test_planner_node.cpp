@@ -178,3 +178,28 @@ TEST_CASE("a goal in an obstacle moves to the nearest plannable cell within the 
   CHECK(kept.waypoints.back().x_m == Approx(0.25));
   CHECK(kept.waypoints.back().z_m == Approx(0.35));
 }
+
+TEST_CASE(
+    "a start in an obstacle goes straight to the nearest plannable cell within the tolerance") {
+  auto plan = [](const std::string& start, const std::string& extra) {
+    const auto outcome =
+        omniflow::testing::run_graph(with_rows(graph(start, "x_m: 0.95, z_m: 0.05", extra)));
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").back();
+  };
+  // In the wall (column 5, row 2): refused without a tolerance.
+  CHECK(plan("x_m: 0.55, z_m: 0.25", "").status == omniflow::PathStatus::kStartBlocked);
+  // With 0.1 m, the first of the nearest free cells in row order is west of it, (4, 2); from
+  // there, down and through the gap.
+  const omniflow::Path out = plan("x_m: 0.55, z_m: 0.25", "start_tolerance_m: 0.1");
+  REQUIRE(out.status == omniflow::PathStatus::kValid);
+  REQUIRE(out.waypoints.size() >= 3);
+  CHECK(out.waypoints[0].x_m == Approx(0.55));  // the robot's own cell, in the wall
+  CHECK(out.waypoints[0].z_m == Approx(0.25));
+  CHECK(out.waypoints[1].x_m == Approx(0.45));  // then the nearest free cell
+  CHECK(out.waypoints[1].z_m == Approx(0.25));
+  CHECK(out.waypoints.back().x_m == Approx(0.95));
+  // Beyond the tolerance (inflated, the free cells are two columns away): still refused.
+  CHECK(plan("x_m: 0.55, z_m: 0.25", "start_tolerance_m: 0.15, inflation_radius_m: 0.1").status ==
+        omniflow::PathStatus::kStartBlocked);
+}
