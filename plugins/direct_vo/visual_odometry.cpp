@@ -733,9 +733,10 @@ void DirectVisualOdometry::finish_keyframe(double correction) {
 std::optional<HeadingMeasurement> DirectVisualOdometry::measure_heading(
     const SE3& world_from_camera) {
   if (!manhattan_) return std::nullopt;
-  // Each point's edge direction from the structure tensor of the level-0 gradients around it
+  // Every third pixel's edge direction from the structure tensor of the gradients around it
   // (5 x 5): steadier than one pixel's gradient, and its coherence tells a line from a corner or
-  // noise.
+  // noise. A regular grid rather than the tracker's points (one per cell): every line votes in
+  // proportion to its length.
   manhattan_->clear();
   const Intrinsics& k = level_intrinsics_[0];
   const int radius = kHeadingWindowRadius, step = kHeadingStep;
