@@ -9,6 +9,7 @@
 // lines") gives the method and what it assumes.
 #pragma once
 
+#include <cstddef>
 #include <optional>
 #include <vector>
 

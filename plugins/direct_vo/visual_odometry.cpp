@@ -786,9 +786,9 @@ double DirectVisualOdometry::correct_heading(FrameResult& result) {
   result.heading_measurement = measure_heading(world_from_keyframe_);
   if (!result.heading_measurement) return 0.0;
   const double error = result.heading_measurement->error_rad;
-  const double innovation_variance =
-      heading_variance_ + settings_.manhattan_stddev_rad * settings_.manhattan_stddev_rad;
-  if (error * error > 9.0 * innovation_variance) {
+  const double measurement_variance =
+      settings_.manhattan_stddev_rad * settings_.manhattan_stddev_rad;
+  if (error * error > 9.0 * (heading_variance_ + measurement_variance)) {
     // Refused measurements that keep agreeing with each other mean that the heading itself
     // jumped (tracking lost and coasted on the wheels): after the third in a row on one side,
     // the error's variance is raised to what they say, and this one is fused.
@@ -805,8 +805,7 @@ double DirectVisualOdometry::correct_heading(FrameResult& result) {
   }
   refused_in_a_row_ = 0;
   refused_sum_rad_ = 0.0;
-  const double gain = heading_variance_ / (heading_variance_ + settings_.manhattan_stddev_rad *
-                                                                   settings_.manhattan_stddev_rad);
+  const double gain = heading_variance_ / (heading_variance_ + measurement_variance);
   const double correction = gain * error;
   heading_variance_ *= 1.0 - gain;
   ++heading_corrections_;
