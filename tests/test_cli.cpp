@@ -6,8 +6,10 @@
 
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -222,10 +224,25 @@ TEST_CASE("a graph that is a directory, a FIFO, binary or unreadable: each is sa
   const auto dir = omniflow::testing::make_temp_dir("odd-graphs");
   CHECK(run_cli("check " + dir.string(), out) == 3);
   CHECK_THAT(out, Catch::Contains("is a directory, not a graph file"));
-  const auto fifo = dir / "graph.fifo";
-  REQUIRE(mkfifo(fifo.c_str(), 0644) == 0);
-  CHECK(run_cli("check " + fifo.string(), out) == 3);  // returns: it does not wait for a writer
+  // A device is on every machine; a FIFO needs a file system that can hold one, which some CI
+  // sandboxes' temporary directories cannot (mkfifo fails there with EPERM or ENOTSUP).
+  CHECK(run_cli("check /dev/null", out) == 3);
   CHECK_THAT(out, Catch::Contains("is not a regular file (a FIFO or a device?)"));
+  std::filesystem::path fifo;
+  for (const auto& place :
+       {dir, std::filesystem::path("/dev/shm"), std::filesystem::path("/run")}) {
+    const auto candidate = place / fmt::format("omniflow-graph-{}.fifo", getpid());
+    if (mkfifo(candidate.c_str(), 0644) == 0) {
+      fifo = candidate;
+      break;
+    }
+    WARN("mkfifo " << candidate << ": " << std::strerror(errno));
+  }
+  if (!fifo.empty()) {
+    CHECK(run_cli("check " + fifo.string(), out) == 3);  // returns: it does not wait for a writer
+    CHECK_THAT(out, Catch::Contains("is not a regular file (a FIFO or a device?)"));
+    std::filesystem::remove(fifo);
+  }
   const auto binary = dir / "binary.yaml";
   std::ofstream(binary) << std::string("nodes: []\n\0\x01", 13);
   CHECK(run_cli("check " + binary.string(), out) == 3);
