@@ -122,8 +122,10 @@ nodes:
     params:
       planar_motion: true
       # Beyond the paper, measured but not yet on: the racks' and walls' lines bound the
-      # heading's drift (plugins/direct_vo/README.md, "Heading from the building's lines"), but
-      # the tour's outcome is not yet better with it (plugins/grid_mapper/README.md).
+      # heading's drift (plugins/direct_vo/README.md, "Heading from the building's lines"). With
+      # it and planner.unknown_near_blocked_min_cells: 3 the tour reached 36 of 40 goals over
+      # seeds 1-10 against 28, but seed 2 touches a rack corner before the first aisle
+      # (plugins/grid_mapper/README.md).
       manhattan_heading: false
       camera_height_m: {file: ../config/robot.yaml, key: camera.height_m}
       origin_x_m: 2.0        # the loading bay: where the robot starts

@@ -29,6 +29,10 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "Before a stop the speed is at most distance / this"},
     {"max_deviation_m", ParamType::kDouble, "m", "0.3", 0.0, 100.0, nullptr,
      "Further than this from the path segment: ask for a new plan"},
+    {"path_clearance_m", ParamType::kDouble, "m", "0.0", 0.0, 10.0, nullptr,
+     "A new map in which a disc of this radius (the footprint) about a remaining waypoint "
+     "overlaps an obstacle asks for a new plan, unless the robot is already against it; 0: only "
+     "an obstacle under a waypoint"},
     {"max_acceleration_m_per_s2", ParamType::kDouble, "m/s^2", "1.0", 1e-3, 1e3, nullptr,
      "Limit on the change of the commanded velocity (slew rate)"},
     {"max_angular_acceleration_rad_per_s2", ParamType::kDouble, "rad/s^2", "4.0", 1e-3, 1e4,
@@ -70,6 +74,7 @@ class OmniController final : public omniflow::Node {
     tracker.heading_tolerance_rad = p.get_double("heading_tolerance_rad");
     tracker.approach_time_s = p.get_double("approach_time_s");
     tracker.max_deviation_m = p.get_double("max_deviation_m");
+    tracker.path_clearance_m = p.get_double("path_clearance_m");
     tracker_.emplace(tracker);
     kinematics_.emplace(omniflow::omni_kinematics_from(p));
     max_wheel_speed_ = p.get_double("max_wheel_speed_rad_per_s");
@@ -93,10 +98,11 @@ class OmniController final : public omniflow::Node {
         tracker.set_no_path();
       }
     }
-    if (grid_in_.fresh() && tracker.remaining_path_blocked(*grid_in_.get())) {
+    const omniflow::PlanarPose* pose = pose_in_.get();
+    if (grid_in_.fresh() && pose != nullptr &&
+        tracker.remaining_path_blocked(*grid_in_.get(), pose->x_m, pose->z_m)) {
       tracker.request_replan();
     }
-    const omniflow::PlanarPose* pose = pose_in_.get();
     omniflow::control::TrackerCommand command;
     if (pose != nullptr) command = tracker.update(pose->x_m, pose->z_m, pose->theta_rad);
     command.state = tracker.state();

@@ -31,15 +31,38 @@ void PathTracker::request_replan() {
   ++replan_requests_;
 }
 
-bool PathTracker::remaining_path_blocked(const OccupancyGrid& grid) const {
+bool PathTracker::remaining_path_blocked(const OccupancyGrid& grid, double x_m, double z_m) const {
   if (grid.resolution_m <= 0.0) return false;
+  const double resolution = grid.resolution_m;
+  const double clearance = parameters_.path_clearance_m;
+  // Distance from a point to the nearest point of cell (c, r): the footprint overlaps the cell
+  // when it is within the clearance.
+  auto overlaps = [&](double px, double pz, long c, long r) {
+    const double x0 = grid.origin_x_m + static_cast<double>(c) * resolution;
+    const double z0 = grid.origin_z_m + static_cast<double>(r) * resolution;
+    const double dx = std::max({x0 - px, 0.0, px - (x0 + resolution)});
+    const double dz = std::max({z0 - pz, 0.0, pz - (z0 + resolution)});
+    return dx * dx + dz * dz <= clearance * clearance;
+  };
+  const long reach = static_cast<long>(std::ceil(clearance / resolution));
+  const long width = grid.width_cells;
+  const long height = grid.height_cells;
   for (std::size_t k = index_; k < path_.size(); ++k) {
-    const double c = std::floor((path_[k].x_m - grid.origin_x_m) / grid.resolution_m);
-    const double r = std::floor((path_[k].z_m - grid.origin_z_m) / grid.resolution_m);
-    if (c < 0 || r < 0 || c >= grid.width_cells || r >= grid.height_cells) continue;
-    const std::uint8_t cell =
-        grid.cells[static_cast<std::size_t>(r) * grid.width_cells + static_cast<std::size_t>(c)];
-    if (cell != OccupancyGrid::kUnknown && cell >= OccupancyGrid::kBlocked) return true;
+    const double px = path_[k].x_m;
+    const double pz = path_[k].z_m;
+    const long c0 = static_cast<long>(std::floor((px - grid.origin_x_m) / resolution));
+    const long r0 = static_cast<long>(std::floor((pz - grid.origin_z_m) / resolution));
+    for (long r = std::max(0L, r0 - reach); r <= std::min(height - 1, r0 + reach); ++r) {
+      for (long c = std::max(0L, c0 - reach); c <= std::min(width - 1, c0 + reach); ++c) {
+        const std::uint8_t cell = grid.cells[static_cast<std::size_t>(r) * grid.width_cells +
+                                             static_cast<std::size_t>(c)];
+        if (cell == OccupancyGrid::kUnknown || cell < OccupancyGrid::kBlocked) continue;
+        const bool under = c == c0 && r == r0;
+        if (!under && !overlaps(px, pz, c, r)) continue;
+        if (clearance > 0.0 && overlaps(x_m, z_m, c, r)) continue;
+        return true;
+      }
+    }
   }
   return false;
 }

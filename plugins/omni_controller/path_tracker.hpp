@@ -19,6 +19,9 @@ struct TrackerParameters {
   double heading_tolerance_rad = 0.05;  ///< beta: rotation ends within +-beta.
   double approach_time_s = 0.5;         ///< Before a stop, speed <= distance / this.
   double max_deviation_m = 0.3;         ///< Further than this from the segment: re-plan.
+  /// A remaining waypoint where a disc of this radius (the footprint) overlaps a blocked cell
+  /// blocks the path; 0: only a blocked cell under the waypoint itself.
+  double path_clearance_m = 0.0;
 };
 
 /// Where the tracker is and what it asks of the base.
@@ -54,8 +57,12 @@ class PathTracker final {
   void set_no_path();
   /// Stand still and wait for a new path.
   void request_replan();
-  /// True if a remaining waypoint lies in a blocked cell of `grid`.
-  bool remaining_path_blocked(const OccupancyGrid& grid) const;
+  /// True if a remaining waypoint lies in a blocked cell of `grid`, or, with path_clearance_m,
+  /// if a disc of that radius about it overlaps one. A cell that the disc about the robot
+  /// itself, at (x_m, z_m), already overlaps does not count: the robot is against it, and a new
+  /// plan starts there too (the planner's way out of the inflation), so asking again would only
+  /// repeat the question.
+  bool remaining_path_blocked(const OccupancyGrid& grid, double x_m, double z_m) const;
 
   /// One control step from the estimated pose (world frame).
   TrackerCommand update(double x_m, double z_m, double theta_rad);

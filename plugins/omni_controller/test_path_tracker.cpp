@@ -45,7 +45,7 @@ Run drive(PathTracker& tracker, Base base, int steps, double dt = 0.01) {
   return run;
 }
 
-std::vector<Waypoint> cells(std::initializer_list<std::pair<double, double>> centres) {
+std::vector<Waypoint> cells(const std::vector<std::pair<double, double>>& centres) {
   std::vector<Waypoint> path;
   for (auto [x, z] : centres)
     path.push_back({x, z, 0.0});
@@ -145,14 +145,48 @@ TEST_CASE("a map that blocks the rest of the path is noticed, one behind the rob
   grid.height_cells = 1;
   grid.resolution_m = 0.1;
   grid.cells = {0, 0, 0, omniflow::OccupancyGrid::kBlocked};
-  CHECK(tracker.remaining_path_blocked(grid));
+  CHECK(tracker.remaining_path_blocked(grid, 0.05, 0.05));
   grid.cells = {omniflow::OccupancyGrid::kBlocked, 0, 0, 0};
   Base base{0.05, 0.05, 0.0};
   for (int k = 0; k < 100; ++k)
     base.apply(tracker.update(base.x, base.z, base.theta), 0.01);  // past O_0 and O_1
-  CHECK_FALSE(tracker.remaining_path_blocked(grid));
+  CHECK_FALSE(tracker.remaining_path_blocked(grid, base.x, base.z));
   grid.cells = {0, 0, omniflow::OccupancyGrid::kUnknown, 0};
-  CHECK_FALSE(tracker.remaining_path_blocked(grid));  // unknown is not known to be blocked
+  CHECK_FALSE(tracker.remaining_path_blocked(grid, base.x, base.z));  // unknown: not known blocked
+}
+
+TEST_CASE("with a clearance, an obstacle beside the path blocks it, one against the robot not") {
+  // A path along row 0 of a 10 x 4 grid of 0.1 m cells, from x = 0.05 to 0.95; an obstacle in
+  // row 2 (its near edge 0.15 m from the path's line) at column 7.
+  TrackerParameters parameters;
+  parameters.path_clearance_m = 0.2;
+  PathTracker tracker(parameters);
+  std::vector<std::pair<double, double>> line;
+  for (int c = 0; c < 10; ++c)
+    line.push_back({0.05 + 0.1 * c, 0.05});
+  tracker.set_path(cells(line));
+  omniflow::OccupancyGrid grid;
+  grid.width_cells = 10;
+  grid.height_cells = 4;
+  grid.resolution_m = 0.1;
+  grid.cells.assign(40, 0);
+  grid.cells[2 * 10 + 7] = omniflow::OccupancyGrid::kBlocked;
+  CHECK(tracker.remaining_path_blocked(grid, 0.05, 0.05));
+  // Out of reach: the same obstacle in row 3 is 0.25 m from the line.
+  grid.cells[2 * 10 + 7] = 0;
+  grid.cells[3 * 10 + 7] = omniflow::OccupancyGrid::kBlocked;
+  CHECK_FALSE(tracker.remaining_path_blocked(grid, 0.05, 0.05));
+  // Without a clearance, only a blocked cell under a waypoint counts.
+  grid.cells[3 * 10 + 7] = 0;
+  grid.cells[1 * 10 + 7] = omniflow::OccupancyGrid::kBlocked;
+  CHECK_FALSE(PathTracker(TrackerParameters{}).remaining_path_blocked(grid, 0.05, 0.05));
+  // An obstacle beside the robot, within its own clearance, is one it is already against: the
+  // waypoints next to it do not ask again. One further along the path still does.
+  grid.cells[1 * 10 + 7] = 0;
+  grid.cells[1 * 10 + 1] = omniflow::OccupancyGrid::kBlocked;
+  CHECK_FALSE(tracker.remaining_path_blocked(grid, 0.05, 0.05));
+  grid.cells[1 * 10 + 8] = omniflow::OccupancyGrid::kBlocked;
+  CHECK(tracker.remaining_path_blocked(grid, 0.05, 0.05));
 }
 
 TEST_CASE("without a path, or after a failed plan, the robot stands still") {

@@ -36,6 +36,10 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"unknown_near_blocked_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "When unknown cells count as free: those within this distance of a blocked cell count as "
      "blocked (an obstacle seen from one side goes on behind its face)"},
+    {"unknown_near_blocked_min_cells", ParamType::kInt, "", "1", 1, 10000, nullptr,
+     "How many blocked cells within unknown_near_blocked_m make an unknown cell blocked: 1, "
+     "any; more, only a face of several (one false obstacle in unexplored space then closes no "
+     "aisle)"},
 };
 
 constexpr omniflow::PortDecl kPorts[] = {
@@ -84,6 +88,8 @@ class Planner final : public omniflow::Node {
     inflation_radius_m_ = p.get_double("inflation_radius_m");
     unknown_is_blocked_ = p.get_bool("unknown_is_blocked");
     unknown_near_blocked_m_ = p.get_double("unknown_near_blocked_m");
+    unknown_near_blocked_min_cells_ =
+        static_cast<std::uint32_t>(p.get_int("unknown_near_blocked_min_cells"));
     goal_tolerance_m_ = p.get_double("goal_tolerance_m");
     start_tolerance_m_ = p.get_double("start_tolerance_m");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
@@ -272,7 +278,8 @@ class Planner final : public omniflow::Node {
       map_ = std::make_unique<planning::PlanningMap>(
           width, height,
           planning::PlanningRules{unknown_is_blocked_, unknown_near_blocked_m_ / map.resolution_m,
-                                  inflation_radius_m_ / map.resolution_m});
+                                  inflation_radius_m_ / map.resolution_m,
+                                  unknown_near_blocked_min_cells_});
       resolution_m_ = map.resolution_m;
       map_->update(map.cells);
       return map_->searched().cell_count();
@@ -285,6 +292,7 @@ class Planner final : public omniflow::Node {
   double inflation_radius_m_ = 0.0;
   bool unknown_is_blocked_ = true;
   double unknown_near_blocked_m_ = 0.0;
+  std::uint32_t unknown_near_blocked_min_cells_ = 1;
   double goal_tolerance_m_ = 0.0;
   double start_tolerance_m_ = 0.0;
   /// Queries a map answers unchanged before jps reads it through a JPS+ table.

@@ -52,12 +52,13 @@ bool PlanningMap::mark(std::size_t cell) {
 bool PlanningMap::mapped_value(std::size_t cell) const {
   const std::uint8_t value = values_[cell];
   if (value_blocked(value)) return true;
-  return near_layer_ && value == kUnknown && near_counts_[cell] > 0;
+  return near_layer_ && value == kUnknown &&
+         near_counts_[cell] >= rules_.unknown_near_blocked_min_cells;
 }
 
 void PlanningMap::add_discs(const Disc& disc, std::vector<std::uint32_t>& counts,
                             std::span<const std::uint32_t> cells, std::span<const int> deltas,
-                            std::vector<std::uint32_t>& crossed) {
+                            std::uint32_t threshold, std::vector<std::uint32_t>& crossed) {
   const int w = width();
   const int h = height();
   const auto stride = static_cast<std::size_t>(w) + 1;
@@ -96,7 +97,7 @@ void PlanningMap::add_discs(const Disc& disc, std::vector<std::uint32_t>& counts
       const std::uint32_t before = counts[at];
       const std::uint32_t after = before + static_cast<std::uint32_t>(running);
       counts[at] = after;
-      if ((before > 0) != (after > 0) && mark(at))
+      if ((before >= threshold) != (after >= threshold) && mark(at))
         crossed.push_back(static_cast<std::uint32_t>(at));
     }
     changes[span.end] = 0;
@@ -201,7 +202,8 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
         flip_cells_.push_back(i);
         flip_deltas_.push_back(after ? 1 : -1);
       }
-      add_discs(near_disc_, near_counts_, flip_cells_, flip_deltas_, candidates_);
+      add_discs(near_disc_, near_counts_, flip_cells_, flip_deltas_,
+                rules_.unknown_near_blocked_min_cells, candidates_);
     }
   }
   for (const std::uint32_t i : changed_values_) {
@@ -229,7 +231,7 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
     flip_deltas_.clear();
     for (const std::uint32_t i : mapped_flips_)
       flip_deltas_.push_back(mapped_.blocked(mapped_.cell(i)) ? 1 : -1);
-    add_discs(inflation_disc_, inflation_counts_, mapped_flips_, flip_deltas_, candidates_);
+    add_discs(inflation_disc_, inflation_counts_, mapped_flips_, flip_deltas_, 1, candidates_);
   }
   searched_changes_.clear();
   auto research = [&](std::size_t i) {

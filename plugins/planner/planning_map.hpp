@@ -20,6 +20,10 @@ struct PlanningRules {
   double unknown_near_blocked_cells = 0.0;
   /// The robot's radius: every cell within it of a blocked cell is blocked for the search.
   double inflation_cells = 0.0;
+  /// How many blocked cells within unknown_near_blocked_cells make an unknown cell blocked: 1, any;
+  /// more, only near a face of several cells, so that one false obstacle in unexplored space (a
+  /// depth that converged wrong) does not close an aisle with its whole disc.
+  std::uint32_t unknown_near_blocked_min_cells = 1;
 };
 
 /// The searched grid as two layers over the occupancy values, each a count per cell of the
@@ -28,7 +32,7 @@ struct PlanningRules {
 ///
 ///     blocked(v)   = v == 255 ? unknown_is_blocked : v >= 100
 ///     near(c)      = #{ c' within unknown_near_blocked_cells of c : blocked(v(c')) }
-///     mapped(c)    = blocked(v(c)) or (v(c) == 255 and near(c) > 0)
+///     mapped(c)    = blocked(v(c)) or (v(c) == 255 and near(c) >= unknown_near_blocked_min_cells)
 ///     inflated(c)  = #{ c' within inflation_cells of c : mapped(c') }
 ///     searched(c)  = inflated(c) > 0
 ///
@@ -74,11 +78,11 @@ class PlanningMap final {
   }
   bool mapped_value(std::size_t cell) const;
   /// Adds deltas[k] to the counts of the disc around cells[k], for every k, in O(disc diameter)
-  /// a cell plus one pass over the rows touched; cells whose count crossed zero are marked and
-  /// appended to `crossed`.
+  /// a cell plus one pass over the rows touched; cells whose count crossed `threshold` (reached
+  /// it, or fell below it) are marked and appended to `crossed`.
   void add_discs(const Disc& disc, std::vector<std::uint32_t>& counts,
                  std::span<const std::uint32_t> cells, std::span<const int> deltas,
-                 std::vector<std::uint32_t>& crossed);
+                 std::uint32_t threshold, std::vector<std::uint32_t>& crossed);
   /// Counts every cell anew from `source(cell)`, by prefix sums along rows.
   template <class Source>
   void recount(const Disc& disc, std::vector<std::uint32_t>& counts, Source&& source);

@@ -154,6 +154,44 @@ TEST_CASE("unknown cells just behind a mapped obstacle count as blocked when ask
   CHECK(shadowed.length_m > free_unknown.length_m);
 }
 
+TEST_CASE("one false obstacle in an unexplored aisle closes it only when any one cell may") {
+  // An aisle seen only from its entrance (columns 0-3, free): rack faces mapped in rows 1 and 9,
+  // the aisle between them unknown, and one false obstacle in its middle (column 10, row 5), as
+  // a depth that converged wrong puts there. With 0.2 m of unknown behind an obstacle blocked,
+  // the faces leave rows 4-6 of the aisle, and the speck's own disc closes those.
+  const std::string rows =
+      "....uuuuuuuuuuuuuuuu/....################/....uuuuuuuuuuuuuuuu/"
+      "....uuuuuuuuuuuuuuuu/....uuuuuuuuuuuuuuuu/....uuuuuu#uuuuuuuuu/"
+      "....uuuuuuuuuuuuuuuu/....uuuuuuuuuuuuuuuu/....uuuuuuuuuuuuuuuu/"
+      "....################/....uuuuuuuuuuuuuuuu";
+  auto plan = [&](const std::string& extra) {
+    std::string yaml = graph("x_m: 0.15, z_m: 0.55", "x_m: 1.85, z_m: 0.55",
+                             "unknown_is_blocked: false, unknown_near_blocked_m: 0.2" + extra);
+    const auto at = yaml.find("rows: \"");
+    yaml.replace(at + 7, yaml.find('"', at + 7) - at - 7, rows);
+    const auto outcome = omniflow::testing::run_graph(yaml);
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").back();
+  };
+  CHECK(plan("").status == omniflow::PathStatus::kNoPath);
+  CHECK(plan(", unknown_near_blocked_min_cells: 1").status == omniflow::PathStatus::kNoPath);
+  // Two cells needed: the speck has no disc of its own, and is passed beside. The faces keep
+  // theirs but its rim (one face cell within 0.2 m): the path stays out of rows 2 and 8, three
+  // face cells within 0.2 m of each.
+  const omniflow::Path passed = plan(", unknown_near_blocked_min_cells: 2");
+  REQUIRE(passed.status == omniflow::PathStatus::kValid);
+  bool by_the_speck = false;
+  for (const auto& w : passed.waypoints) {
+    const int column = static_cast<int>(std::floor(w.x_m / 0.1));
+    const int row = static_cast<int>(std::floor(w.z_m / 0.1));
+    INFO("waypoint in column " << column << ", row " << row);
+    if (column >= 4) CHECK((row >= 3 && row <= 7));
+    CHECK_FALSE((column == 10 && row == 5));
+    by_the_speck = by_the_speck || column == 10;
+  }
+  CHECK(by_the_speck);
+}
+
 TEST_CASE("a goal in an obstacle moves to the nearest plannable cell within the tolerance") {
   auto plan = [](const std::string& goal, const std::string& extra) {
     const auto outcome =

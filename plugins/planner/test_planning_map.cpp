@@ -23,10 +23,23 @@ Grid rebuild(const std::vector<std::uint8_t>& values, int width, int height,
     grid.set_blocked(grid.cell(i), blocked);
   }
   if (!rules.unknown_is_blocked && rules.unknown_near_blocked_cells > 0.0) {
-    const Grid near = inflate(grid, rules.unknown_near_blocked_cells);
+    // Counted cell by cell, the slow way: the obstacles within the radius of each unknown cell.
+    const Grid obstacles = grid;
+    const double radius = rules.unknown_near_blocked_cells;
+    const int reach = static_cast<int>(radius);
     for (std::size_t i = 0; i < values.size(); ++i) {
-      if (values[i] == PlanningMap::kUnknown && near.blocked(grid.cell(i)))
-        grid.set_blocked(grid.cell(i), true);
+      if (values[i] != PlanningMap::kUnknown) continue;
+      const Cell c = grid.cell(i);
+      std::uint32_t near = 0;
+      for (int dy = -reach; dy <= reach; ++dy) {
+        for (int dx = -reach; dx <= reach; ++dx) {
+          const Cell other{c.x + dx, c.y + dy};
+          if (dx * dx + dy * dy <= radius * radius && obstacles.inside(other) &&
+              obstacles.blocked(other))
+            ++near;
+        }
+      }
+      if (near >= rules.unknown_near_blocked_min_cells) grid.set_blocked(c, true);
     }
   }
   mapped = grid;
@@ -45,8 +58,9 @@ bool same_grid(const Grid& a, const Grid& b) {
 
 TEST_CASE("an updated planning map equals a rebuild, through every layer and the search") {
   const PlanningRules rule_sets[] = {
-      {true, 0.0, 0.0},  {true, 0.0, 2.3},  {false, 0.0, 1.0},
-      {false, 1.5, 0.5}, {false, 3.7, 2.0}, {false, 2.0, 5.0},
+      {true, 0.0, 0.0},     {true, 0.0, 2.3},     {false, 0.0, 1.0},
+      {false, 1.5, 0.5},    {false, 3.7, 2.0},    {false, 2.0, 5.0},
+      {false, 1.5, 0.5, 2}, {false, 3.7, 2.0, 3}, {false, 5.0, 4.0, 12},
   };
   std::mt19937 random(11);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -101,7 +115,7 @@ TEST_CASE("an updated planning map equals a rebuild, through every layer and the
       }
     }
   }
-  CHECK(rounds == 6 * 6 * 30);
+  CHECK(rounds == static_cast<int>(std::size(rule_sets)) * 6 * 30);
 }
 
 TEST_CASE("a planning map given the wrong number of values says so") {
