@@ -69,6 +69,26 @@ TEST_CASE("check: 0 for a good graph, 3 with file:line:column errors for a bad o
   CHECK_THAT(out, Catch::Contains("/nonexistent/graph.yaml: error: no such graph file"));
 }
 
+TEST_CASE("check: a value that only the node can judge is refused too, at the node's line") {
+  // The controller's speed against what its wheels allow: no declaration can say it, configure
+  // does, and check runs configure (nothing starts).
+  const std::filesystem::path graph =
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml";
+  std::ifstream file(graph);
+  int line = 0, controller_line = 0;
+  for (std::string text; std::getline(file, text);) {
+    ++line;
+    if (text.find("- name: controller") != std::string::npos) controller_line = line;
+  }
+  REQUIRE(controller_line > 0);
+  std::string out;
+  CHECK(run_cli("check " + graph.string() + " --set controller.speed_m_per_s=5", out) == 3);
+  CHECK_THAT(out, Catch::Contains(fmt::format("warehouse_sim.yaml:{}:", controller_line)));
+  CHECK_THAT(out, Catch::Contains("node 'controller' (omni_controller): configure failed: "
+                                  "speed_m_per_s = 5 m/s is more than the wheels can give"));
+  CHECK(run_cli("check " + graph.string() + " --set controller.speed_m_per_s=1.15", out) == 0);
+}
+
 TEST_CASE("plugins lists ports, types, parameters, units and defaults") {
   std::string out;
   CHECK(run_cli("plugins", out) == 0);

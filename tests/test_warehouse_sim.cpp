@@ -4,6 +4,9 @@
 // independently of the mission node's own report.
 #include <cmath>
 #include <limits>
+#include <numbers>
+
+#include <fmt/format.h>
 
 #include <catch2/catch.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -81,6 +84,55 @@ TEST_CASE("the warehouse tour: every goal reached, no collision, RMSE(track) und
   REQUIRE(!image.empty());
   CHECK(image.cols == 1500);
   CHECK(image.rows == 1000);
+}
+
+TEST_CASE("up to the wheels' limit, the tour reaches every goal with no collision") {
+  // The limit is the controller's own: what `check` refuses beyond (eq. 6 and the wheels' top
+  // speed in config/robot.yaml), read from its error message.
+  std::string out;
+  REQUIRE(omniflow::testing::run_cli(
+              "check " + kGraph.string() + " --set controller.speed_m_per_s=10", out) == 3);
+  const auto at = out.find("allows at most ");
+  REQUIRE(at != std::string::npos);
+  const double limit = std::stod(out.substr(at + 15));
+  CHECK(limit == Approx(0.05 * 20.0 / std::cos(std::numbers::pi / 6)).epsilon(1e-4));
+  CHECK(omniflow::testing::run_cli(
+            "check " + kGraph.string() + " --set controller.speed_m_per_s=" + std::to_string(limit),
+            out) == 0);
+#ifdef OMNIFLOW_SANITIZE_BUILD
+  const std::vector<std::pair<double, int>> runs = {{limit, 1}};
+#else
+  const std::vector<std::pair<double, int>> runs = {{0.9, 1}, {1.0, 3}, {limit, 1}, {limit, 3}};
+#endif
+  for (const auto& [speed, seed] : runs) {
+    INFO("speed " << speed << " m/s, seed " << seed);
+    const auto outcome = omniflow::testing::run_graph_file(
+        kGraph, {"mission.report_png=''", fmt::format("controller.speed_m_per_s={}", speed),
+                 fmt::format("scheduler.seed={}", seed)});
+    REQUIRE(outcome.error.empty());
+    CHECK_THAT(outcome.scheduler->finished_by(), Catch::Contains("4 of 4 goals reached"));
+    CHECK(outcome.scalars.count("robot.collisions") == 0);
+    // It did drive that fast: the true speed over 10 ms reaches 95 % of the speed asked for.
+    const auto& truth = outcome.poses.at("robot.true_pose");
+    double fastest = 0.0;
+    for (std::size_t k = 10; k < truth.size(); k += 10) {
+      fastest = std::max(
+          fastest,
+          std::hypot(truth[k].x_m - truth[k - 10].x_m, truth[k].z_m - truth[k - 10].z_m) / 0.01);
+    }
+    CHECK(fastest > 0.95 * speed);
+  }
+}
+
+TEST_CASE("a goal reached after a collision is not counted as reached, and the run fails") {
+  // An inflation far thinner than the footprint plans paths that brush the racks.
+  std::string out;
+  CHECK(omniflow::testing::run_cli("run -q " + kGraph.string() +
+                                       " --set planner.inflation_radius_m=0.1 --set "
+                                       "mission.report_png=\"''\" --duration 60",
+                                   out) == 1);
+  CHECK_THAT(out, Catch::Contains("mission: 0 of 4 goals reached, 1 more after a collision"));
+  CHECK_THAT(out, Catch::Contains("1 collision(s) on the way"));
 }
 
 TEST_CASE("the warehouse tour is bit-identical with one thread and with two") {

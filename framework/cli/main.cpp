@@ -89,6 +89,23 @@ int command_check(const std::string& file, const std::vector<std::string>& overr
   std::unique_ptr<PluginRegistry> registry;
   auto graph = load_checked(file, overrides, registry);
   if (!graph) return kExitGraphInvalid;
+  // Every node configures too (nothing starts: no device opens, no thread runs), so that what
+  // only a node can judge, a parameter against another one, is refused here and not at run.
+  {
+    Scheduler scheduler(*graph);
+    if (Status status = scheduler.configure(); !status.is_ok()) {
+      SourceLocation where{file, 0, 0};
+      for (std::size_t i = 0; i < graph->nodes.size(); ++i) {
+        if (scheduler.node_state(static_cast<int>(i)) != NodeState::kFailed) continue;
+        for (const NodeSpec& spec : graph->spec.nodes) {
+          if (spec.name == graph->nodes[i].name) where = spec.location;
+        }
+      }
+      fmt::print(stderr, "{}\n{}: 1 error\n",
+                 to_string(Diagnostic{Severity::kError, where, status.message()}), file);
+      return kExitGraphInvalid;
+    }
+  }
   fmt::print("{}: ok: {} nodes, {} connections, base rate {:g} Hz, {} mode\n", file,
              graph->nodes.size(), graph->spec.connections.size(),
              graph->spec.scheduler.base_rate_hz, to_string(graph->spec.scheduler.mode));

@@ -208,10 +208,15 @@ class Mission final : public omniflow::Node {
     omniflow::PathStatus answer = omniflow::PathStatus::kValid;  ///< Why there was no path.
     /// Where the robot truly stood when the goal ended, from the goal (NaN: no true pose).
     double true_distance_m = std::numeric_limits<double>::quiet_NaN();
+    std::uint64_t collisions_before = 0;  ///< The simulator's count when the goal was first sent.
+    std::uint64_t collisions = 0;         ///< Collisions on the way to it.
   };
 
   void request(const omniflow::TickContext& context, bool replan) {
-    if (!replan) results_[current_].started_ns = now_ns_;
+    if (!replan) {
+      results_[current_].started_ns = now_ns_;
+      results_[current_].collisions_before = collisions_;
+    }
     requested_ = true;
     path_answered_ = false;
     ++request_sequence_;
@@ -227,6 +232,7 @@ class Mission final : public omniflow::Node {
     Result& result = results_[current_];
     result.outcome = outcome;
     result.ended_ns = now_ns_;
+    result.collisions = collisions_ - result.collisions_before;
     // A goal reached by the estimate is only as near in truth as the estimate is right.
     if (const omniflow::PlanarPose* truth = truth_in_.get(); truth != nullptr) {
       result.true_distance_m =
@@ -235,11 +241,18 @@ class Mission final : public omniflow::Node {
     ++current_;
     requested_ = false;
     if (current_ < goals_.size()) return omniflow::Status::ok();
-    std::size_t reached = 0;
-    for (const Result& r : results_)
-      reached += r.outcome == Outcome::kReached ? 1 : 0;
-    return omniflow::Status::finished(
-        fmt::format("mission over, {} of {} goals reached", reached, goals_.size()));
+    return omniflow::Status::finished(fmt::format("mission over, {}", reached_summary()));
+  }
+
+  /// A goal reached with a collision on the way is not counted as reached: it is said apart.
+  std::string reached_summary() const {
+    std::size_t clean = 0, collided = 0;
+    for (const Result& r : results_) {
+      if (r.outcome != Outcome::kReached) continue;
+      ++(r.collisions == 0 ? clean : collided);
+    }
+    return fmt::format("{} of {} goals reached{}", clean, goals_.size(),
+                       collided > 0 ? fmt::format(", {} more after a collision", collided) : "");
   }
 
   void take_path(const omniflow::Path& path) {
@@ -275,9 +288,10 @@ class Mission final : public omniflow::Node {
     const std::size_t i = status->waypoint_index;
     // The segments around the tracker's target: the nearest point of a path that doubles back
     // on itself is taken from where the robot is, not from another pass.
-    const mission::Point desired =
+    const mission::Point nearest =
         mission::nearest_on_path(path_, i >= 2 ? i - 2 : 0, i + 2, actual);
-    tracking_error_.add(actual, desired);
+    cross_track_error_.add(actual, nearest);
+    if (i < path_.size()) target_error_.add(actual, {path_[i].x_m, path_[i].z_m});
     const double dx = truth->x_m - estimate.x_m, dz = truth->z_m - estimate.z_m;
     estimation_sum_ += dx * dx + dz * dz;
   }
@@ -313,11 +327,8 @@ class Mission final : public omniflow::Node {
   }
 
   void print_report() const {
-    std::size_t reached = 0;
-    for (const Result& r : results_)
-      reached += r.outcome == Outcome::kReached ? 1 : 0;
-    fmt::print("mission: {} of {} goals reached, {:.1f} s of logical time\n", reached,
-               goals_.size(), static_cast<double>(now_ns_) * 1e-9);
+    fmt::print("mission: {}, {:.1f} s of logical time\n", reached_summary(),
+               static_cast<double>(now_ns_) * 1e-9);
     for (std::size_t k = 0; k < goals_.size(); ++k) {
       const Result& r = results_[k];
       const mission::Goal& g = goals_[k];
@@ -341,17 +352,24 @@ class Mission final : public omniflow::Node {
       const std::string truly = r.outcome == Outcome::kReached && std::isfinite(r.true_distance_m)
                                     ? fmt::format(", truly {:.2f} m from it", r.true_distance_m)
                                     : std::string();
+      const std::string collided =
+          r.collisions > 0 ? fmt::format(", {} collision(s) on the way", r.collisions) : "";
       fmt::print(
-          "  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s){}\n",
+          "  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s){}{}\n",
           k + 1, g.name, g.x_m, g.z_m, outcome,
           static_cast<double>(r.ended_ns - r.started_ns) * 1e-9,
-          static_cast<double>(r.ended_ns) * 1e-9, r.replans, truly);
+          static_cast<double>(r.ended_ns) * 1e-9, r.replans, collided, truly);
     }
-    const std::size_t n = tracking_error_.samples();
+    const std::size_t n = cross_track_error_.samples();
     if (n > 0) {
-      fmt::print("  tracking, eq. 11 (true position against the planned path, {} samples):\n", n);
-      fmt::print("    RMSE(x) = {:.4f} m, RMSE(z) = {:.4f} m, RMSE(track) = {:.4f} m\n",
-                 tracking_error_.rmse_x(), tracking_error_.rmse_z(), tracking_error_.rmse_track());
+      fmt::print("  tracking, eq. 11 (the true position, {} samples while the plan is followed):\n",
+                 n);
+      auto line = [](std::string_view what, const mission::TrackingError& e) {
+        fmt::print("    {}: RMSE(x) = {:.4f} m, RMSE(z) = {:.4f} m, RMSE(track) = {:.4f} m\n", what,
+                   e.rmse_x(), e.rmse_z(), e.rmse_track());
+      };
+      line("cross-track, to the nearest point of the plan", cross_track_error_);
+      line("to the target cell centre O_i, the paper's P_e", target_error_);
       fmt::print("  estimation: RMSE of the estimated against the true position = {:.4f} m\n",
                  std::sqrt(estimation_sum_ / static_cast<double>(n)));
     } else {
@@ -385,7 +403,7 @@ class Mission final : public omniflow::Node {
   std::vector<mission::Point> collision_points_;
   bool trace_cut_ = false;
   std::uint64_t collisions_ = 0;
-  mission::TrackingError tracking_error_;
+  mission::TrackingError cross_track_error_, target_error_;
   double estimation_sum_ = 0.0;
   omniflow::OccupancyGrid grid_, reference_;
   double sight_range_m_ = 3.0;

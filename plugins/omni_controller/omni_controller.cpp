@@ -4,6 +4,9 @@
 #include <cmath>
 #include <optional>
 
+#include <fmt/format.h>
+
+#include "acceleration_limit.hpp"
 #include "omniflow/omni_geometry_params.hpp"
 #include "omniflow/omni_kinematics.hpp"
 #include "omniflow/plugin.hpp"
@@ -16,7 +19,8 @@ using omniflow::PortDirection;
 
 constexpr omniflow::ParamDecl kOwnParams[] = {
     {"speed_m_per_s", ParamType::kDouble, "m/s", "0.3", 0.0, 10.0, nullptr,
-     "kp1: translation speed toward the next cell centre"},
+     "kp1: translation speed toward the next cell centre; at most the fastest forward speed of "
+     "eq. 6 with max_wheel_speed_rad_per_s (1.155 m/s for the prototype), refused above"},
     {"heading_gain_per_s", ParamType::kDouble, "1/s", "3.0", 0.0, 100.0, nullptr,
      "kp2: omega = kp2 * e_theta"},
     {"max_rate_rad_per_s", ParamType::kDouble, "rad/s", "1.5", 0.0, 100.0, nullptr,
@@ -34,7 +38,8 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "overlaps an obstacle asks for a new plan, unless the robot is already against it; 0: only "
      "an obstacle under a waypoint"},
     {"max_acceleration_m_per_s2", ParamType::kDouble, "m/s^2", "1.0", 1e-3, 1e3, nullptr,
-     "Limit on the change of the commanded velocity (slew rate)"},
+     "Limit on the change of the commanded velocity in the world frame (slew rate); the tracker "
+     "brakes for its stops at 0.4 of it"},
     {"max_angular_acceleration_rad_per_s2", ParamType::kDouble, "rad/s^2", "4.0", 1e-3, 1e4,
      nullptr, "Limit on the change of the commanded turn rate"},
     {"max_wheel_speed_rad_per_s", ParamType::kDouble, "rad/s", "20.0", 1e-3, 1e4, nullptr,
@@ -63,11 +68,29 @@ class OmniController final : public omniflow::Node {
     if (context.period_ns() <= 0) {
       return omniflow::Status::error("omni_controller runs at a fixed rate: give it rate_hz");
     }
-    dt_s_ = static_cast<double>(context.period_ns()) * 1e-9;
-    max_speed_step_ = p.get_double("max_acceleration_m_per_s2") * dt_s_;
-    max_rate_step_ = p.get_double("max_angular_acceleration_rad_per_s2") * dt_s_;
+    const double period_s = static_cast<double>(context.period_ns()) * 1e-9;
+    const double max_acceleration = p.get_double("max_acceleration_m_per_s2");
+    acceleration_limit_.emplace(max_acceleration,
+                                p.get_double("max_angular_acceleration_rad_per_s2"), period_s);
+    kinematics_.emplace(omniflow::omni_kinematics_from(p));
+    max_wheel_speed_ = p.get_double("max_wheel_speed_rad_per_s");
+    // The tracker drives forward along its segments: a kp1 that the wheels cannot give there
+    // would be a speed the robot never reaches, and a braking distance planned for the wrong
+    // speed.
+    const double forward_limit = kinematics_->max_translation_speed(0.0, max_wheel_speed_);
+    const double speed = p.get_double("speed_m_per_s");
+    if (speed > forward_limit * (1.0 + 1e-9)) {
+      return omniflow::Status::error(
+          fmt::format("speed_m_per_s = {:g} m/s is more than the wheels can give: eq. 6 with "
+                      "max_wheel_speed_rad_per_s = {:g} rad/s, wheel_radius_m = {:g} m and "
+                      "first_wheel_angle_rad = {:g} rad allows at most {:.4f} m/s forward",
+                      speed, max_wheel_speed_, kinematics_->wheel_radius_m(),
+                      p.get_double("first_wheel_angle_rad"), forward_limit));
+    }
     omniflow::control::TrackerParameters tracker;
-    tracker.speed_m_per_s = p.get_double("speed_m_per_s");
+    tracker.speed_m_per_s = speed;
+    // So that the slew limit never cuts a braking the tracker counted on (path_tracker.hpp).
+    tracker.braking_deceleration_m_per_s2 = 0.4 * max_acceleration;
     tracker.heading_gain_per_s = p.get_double("heading_gain_per_s");
     tracker.max_rate_rad_per_s = p.get_double("max_rate_rad_per_s");
     tracker.arrival_radius_m = p.get_double("arrival_radius_m");
@@ -76,8 +99,6 @@ class OmniController final : public omniflow::Node {
     tracker.max_deviation_m = p.get_double("max_deviation_m");
     tracker.path_clearance_m = p.get_double("path_clearance_m");
     tracker_.emplace(tracker);
-    kinematics_.emplace(omniflow::omni_kinematics_from(p));
-    max_wheel_speed_ = p.get_double("max_wheel_speed_rad_per_s");
     path_in_ = context.input<omniflow::Path>("path");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
@@ -106,7 +127,7 @@ class OmniController final : public omniflow::Node {
     omniflow::control::TrackerCommand command;
     if (pose != nullptr) command = tracker.update(pose->x_m, pose->z_m, pose->theta_rad);
     command.state = tracker.state();
-    limit_acceleration(command.twist);
+    command.twist = acceleration_limit_->limit(command.twist);
 
     omniflow::WheelVector wheels = kinematics_->wheel_speeds(command.twist);
     // One factor for all three wheels keeps the direction of motion (and turn) as planned.
@@ -129,33 +150,17 @@ class OmniController final : public omniflow::Node {
     status.replan_requests = tracker.replan_requests();
     status.distance_to_target_m = command.distance_to_target_m;
     status.cross_track_error_m = command.cross_track_error_m;
-    previous_ = applied;
+    // A loaded base cannot jump in speed, and the filter's constant-velocity model (eq. 8)
+    // stays true to the motion.
+    acceleration_limit_->commit(applied);
     return omniflow::Status::ok();
   }
 
  private:
-  /// Slew-rate limit toward the tracker's wish: a loaded base cannot jump in speed, and the
-  /// filter's constant-velocity model (eq. 8) stays true to the motion.
-  void limit_acceleration(omniflow::BodyTwist& wanted) const {
-    const double dvx = wanted.vx_m_per_s - previous_.vx_m_per_s;
-    const double dvz = wanted.vz_m_per_s - previous_.vz_m_per_s;
-    const double step = std::hypot(dvx, dvz);
-    if (step > max_speed_step_) {
-      wanted.vx_m_per_s = previous_.vx_m_per_s + dvx * max_speed_step_ / step;
-      wanted.vz_m_per_s = previous_.vz_m_per_s + dvz * max_speed_step_ / step;
-    }
-    wanted.omega_rad_per_s =
-        std::clamp(wanted.omega_rad_per_s, previous_.omega_rad_per_s - max_rate_step_,
-                   previous_.omega_rad_per_s + max_rate_step_);
-  }
-
   std::optional<omniflow::control::PathTracker> tracker_;
   std::optional<omniflow::OmniKinematics> kinematics_;
+  std::optional<omniflow::control::AccelerationLimit> acceleration_limit_;
   double max_wheel_speed_ = 20.0;
-  double dt_s_ = 0.01;
-  double max_speed_step_ = 0.0;
-  double max_rate_step_ = 0.0;
-  omniflow::BodyTwist previous_;
   std::uint32_t path_sequence_ = 0;
   omniflow::Input<omniflow::Path> path_in_;
   omniflow::Input<omniflow::PlanarPose> pose_in_;

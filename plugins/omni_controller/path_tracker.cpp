@@ -84,6 +84,17 @@ bool PathTracker::stops_at(std::size_t index, double theta_rad) const {
          parameters_.heading_tolerance_rad;
 }
 
+double PathTracker::distance_to_stop(double to_target, double reach) const {
+  double total = to_target;
+  double heading = hold_heading_;
+  for (std::size_t k = index_; k + 1 < path_.size() && total < reach; ++k) {
+    if (stops_at(k, heading)) break;
+    heading = heading_to_next(k);
+    total += std::hypot(path_[k + 1].x_m - path_[k].x_m, path_[k + 1].z_m - path_[k].z_m);
+  }
+  return total;
+}
+
 double PathTracker::cross_track(double x_m, double z_m) const {
   // Before the first segment there is nothing to stray from: a fresh path starts at the robot.
   if (index_ == 0) return 0.0;
@@ -149,10 +160,18 @@ TrackerCommand PathTracker::update(double x_m, double z_m, double theta_rad) {
       continue;
     }
     state_ = TrackingState::kTranslating;
-    double speed = parameters_.speed_m_per_s;
-    if (stops_at(index_, hold_heading_)) {
-      speed = std::min(speed, distance / parameters_.approach_time_s);
-    }
+    // Fig. 4's approach, d / T (T = approach_time), capped by constant braking, sqrt(2 a_b d).
+    // d / T brakes at v / T, which is 2 a_b where the two meet (v = 2 a_b T): with a_b 0.4 of the
+    // node's slew limit, neither part asks for more than the limit lets through. Past `reach`
+    // both exceed kp1, so the walk along the path is bounded by the braking distance, not by
+    // the path's length.
+    const double cruise = parameters_.speed_m_per_s;
+    const double braking = parameters_.braking_deceleration_m_per_s2;
+    const double reach =
+        std::max(cruise * cruise / (2.0 * braking), cruise * parameters_.approach_time_s);
+    const double to_stop = distance_to_stop(distance, reach);
+    const double speed = std::min(
+        {cruise, to_stop / parameters_.approach_time_s, std::sqrt(2.0 * braking * to_stop)});
     const PlanarVector velocity =
         robot_from_world(theta_rad, {speed * dx / distance, speed * dz / distance});
     command.state = state_;

@@ -18,7 +18,11 @@ struct TrackerParameters {
   double arrival_radius_m = 0.03;       ///< r: O_i is reached inside this radius.
   double heading_tolerance_rad = 0.05;  ///< beta: rotation ends within +-beta.
   double approach_time_s = 0.5;         ///< Before a stop, speed <= distance / this.
-  double max_deviation_m = 0.3;         ///< Further than this from the segment: re-plan.
+  /// a_b: the deceleration the tracker plans its stops with. The approach above brakes at up to
+  /// 2 a_b where it meets sqrt(2 a_b d), so 2 a_b must stay within the node's slew limit (the
+  /// node gives 0.4 of it: 2 a_b is 0.8 of the limit, a margin for the discrete steps).
+  double braking_deceleration_m_per_s2 = 0.4;
+  double max_deviation_m = 0.3;  ///< Further than this from the segment: re-plan.
   /// A remaining waypoint where a disc of this radius (the footprint) overlaps a blocked cell
   /// blocks the path; 0: only a blocked cell under the waypoint itself.
   double path_clearance_m = 0.0;
@@ -39,8 +43,9 @@ struct TrackerCommand {
 ///                v_R = Rot(theta)^T kp1 (O_i - p) / |O_i - p|,
 ///              holding the heading of the segment O_{i-1} O_i with omega = kp2 e_theta,
 ///              e_theta = wrap(theta_d - theta). Before a stop (the goal, or a turn larger
-///              than beta), the speed is min(kp1, |O_i - p| / approach_time) so the robot
-///              arrives instead of overshooting;
+///              than beta), at a distance d along the path (through every waypoint passed
+///              without stopping), the speed is min(kp1, d / approach_time, sqrt(2 a_b d)):
+///              it arrives instead of overshooting, and brakes at a_b from any speed;
 ///   rotate:    inside r, turn toward O_{i+1} (theta_d = atan2(O_{i+1} - O_i)) with
 ///              omega = kp2 e_theta and no translation, until |e_theta| <= beta; then i + 1;
 ///   stop:      inside r of the last waypoint.
@@ -77,6 +82,9 @@ class PathTracker final {
   double turn_rate(double heading_error) const;
   double heading_to_next(std::size_t index) const;
   bool stops_at(std::size_t index, double theta_rad) const;
+  /// Along the path from a robot `to_target` from O_i to the next waypoint it stops at; the
+  /// walk ends once it is past `reach`, beyond which no stop limits the speed.
+  double distance_to_stop(double to_target, double reach) const;
   double cross_track(double x_m, double z_m) const;
 
   TrackerParameters parameters_;

@@ -6,6 +6,7 @@
 
 #include "graph_harness.hpp"
 #include "omniflow/omni_kinematics.hpp"
+#include "omniflow/planar_geometry.hpp"
 
 namespace {
 std::string graph(const std::string& controller_params) {
@@ -51,20 +52,37 @@ TEST_CASE("the controller turns its twist into eq. 6 wheel speeds and reports th
 }
 
 TEST_CASE("a command beyond the wheel limit is scaled down as a whole") {
-  const auto outcome =
-      omniflow::testing::run_graph(graph("speed_m_per_s: 5.0, max_acceleration_m_per_s2: 1000"));
+  // kp1 at the forward limit (1.1547 m/s), on a path 1.9 m long (far enough not to brake yet),
+  // with the robot 0.04 rad off the path's heading (within beta: it drives on) and a stiff
+  // heading gain: the turn's share on top of the translation takes wheels 1 and 3 past 20 rad/s.
+  const std::string row = "....................";
+  const auto outcome = omniflow::testing::run_graph(
+      graph("speed_m_per_s: 1.1547, heading_gain_per_s: 50, max_acceleration_m_per_s2: 1000, "
+            "max_angular_acceleration_rad_per_s2: 1000"),
+      {"map.rows=" + row + "/" + row + "/" + row, "goal.x_m=1.95", "here.theta_rad=-0.04"});
   REQUIRE(outcome.error.empty());
   const auto& command = outcome.wheel_commands.at("controller.command").back();
   const omniflow::OmniKinematics kinematics(0.05, 0.20);
-  const auto wanted = kinematics.wheel_speeds({5.0, 0.0, 0.0});
-  double largest = 0.0;
+  const auto along = omniflow::robot_from_world(-0.04, {1.1547, 0.0});
+  const auto wanted = kinematics.wheel_speeds({along.x, along.z, 1.5});
+  double largest_wanted = 0.0, largest = 0.0;
   for (std::size_t i = 0; i < 3; ++i) {
+    largest_wanted = std::max(largest_wanted, std::abs(wanted[i]));
     largest = std::max(largest, std::abs(command.wheel_rad_per_s[i]));
-    if (std::abs(wanted[i]) > 1e-9) {  // wheel 2, at 180 degrees, does not turn for +x
-      CHECK(command.wheel_rad_per_s[i] / wanted[i] == Approx(20.0 / 86.60254037844386));
-    }
   }
+  REQUIRE(largest_wanted > 21.0);
+  for (std::size_t i = 0; i < 3; ++i)
+    CHECK(command.wheel_rad_per_s[i] / wanted[i] == Approx(20.0 / largest_wanted).epsilon(1e-6));
   CHECK(largest == Approx(20.0));
+}
+
+TEST_CASE("a speed beyond what the wheels can give forward is refused, with the limit") {
+  const auto outcome = omniflow::testing::run_graph(graph("speed_m_per_s: 1.2"));
+  CHECK_THAT(outcome.error, Catch::Contains("speed_m_per_s = 1.2 m/s is more than the wheels"));
+  CHECK_THAT(outcome.error, Catch::Contains("at most 1.1547 m/s forward"));
+  // The limit follows the wheels: twice their top speed, twice the limit.
+  CHECK(omniflow::testing::run_graph(graph("speed_m_per_s: 2.3, max_wheel_speed_rad_per_s: 40.0"))
+            .error.empty());
 }
 
 TEST_CASE("the commanded speed ramps up at the acceleration limit") {

@@ -6,11 +6,13 @@
 
 #include <catch2/catch.hpp>
 
+#include "acceleration_limit.hpp"
 #include "omniflow/planar_geometry.hpp"
 #include "path_tracker.hpp"
 
 using omniflow::TrackingState;
 using omniflow::Waypoint;
+using omniflow::control::AccelerationLimit;
 using omniflow::control::PathTracker;
 using omniflow::control::TrackerCommand;
 using omniflow::control::TrackerParameters;
@@ -195,4 +197,113 @@ TEST_CASE("without a path, or after a failed plan, the robot stands still") {
   CHECK(tracker.update(0, 0, 0).twist.vx_m_per_s == 0.0);
   tracker.set_no_path();
   CHECK(tracker.update(0, 0, 0).state == TrackingState::kNoPath);
+}
+
+TEST_CASE(
+    "at full speed the robot brakes for a stop several cells ahead, within its deceleration") {
+  // 3 m of 0.1 m cells along x, then a quarter turn: every cell before the corner is passed
+  // through, so the stop is up to 30 waypoints ahead of the target while the robot brakes.
+  // Under the node's slew limit, the braking the tracker asks for never exceeds what the limit
+  // lets through, and the robot stops at the corner instead of running past it.
+  const double period = 0.01, max_acceleration = 1.0;
+  for (const double speed : {0.5, 0.8, 1.1547}) {
+    TrackerParameters parameters;
+    parameters.speed_m_per_s = speed;
+    parameters.braking_deceleration_m_per_s2 = 0.4 * max_acceleration;
+    PathTracker tracker(parameters);
+    std::vector<std::pair<double, double>> centres;
+    for (int i = 0; i <= 30; ++i)
+      centres.push_back({0.05 + 0.1 * i, 0.05});
+    for (int i = 1; i <= 5; ++i)
+      centres.push_back({3.05, 0.05 + 0.1 * i});
+    tracker.set_path(cells(centres));
+    AccelerationLimit limit(max_acceleration, 4.0, period);
+    Base base{0.05, 0.05, 0.0};
+    double furthest_x = 0.0, fastest = 0.0;
+    double largest_cut = 0.0;
+    TrackerCommand command;
+    for (int k = 0; k < 3000 && command.state != TrackingState::kGoalReached; ++k) {
+      command = tracker.update(base.x, base.z, base.theta);
+      const omniflow::BodyTwist applied = limit.limit(command.twist);
+      const double wanted = std::hypot(command.twist.vx_m_per_s, command.twist.vz_m_per_s);
+      const double got = std::hypot(applied.vx_m_per_s, applied.vz_m_per_s);
+      // How much faster it wanted to slow down than the limit allowed (not counting the
+      // arrival at the corner, where rotating in place asks for no translation at once).
+      if (command.state == TrackingState::kTranslating) {
+        largest_cut = std::max(largest_cut, got - wanted);
+      }
+      limit.commit(applied);
+      command.twist = applied;
+      base.apply(command, period);
+      furthest_x = std::max(furthest_x, base.x);
+      fastest = std::max(fastest, got);
+    }
+    INFO("speed " << speed);
+    CHECK(command.state == TrackingState::kGoalReached);
+    CHECK(fastest == Approx(speed).epsilon(1e-6));
+    // Where accelerating meets the braking curve, a few steps are cut by a few mm/s; without
+    // the look-ahead the cut at a stop would be the whole cruise speed at once.
+    CHECK(largest_cut < 0.5 * max_acceleration * period);
+    CHECK(furthest_x <= 3.05 + parameters.arrival_radius_m);
+  }
+}
+
+TEST_CASE("braking looks no further along the path than its braking distance") {
+  // A stop 2 m ahead does not slow a robot at 0.3 m/s (reach: max(0.3^2 / 0.8, 0.3 * 0.5) =
+  // 0.15 m), however many pass-through cells lie before it.
+  TrackerParameters parameters;
+  PathTracker tracker(parameters);
+  std::vector<std::pair<double, double>> centres;
+  for (int i = 0; i <= 20; ++i)
+    centres.push_back({0.1 * i, 0.0});
+  centres.push_back({2.0, 1.0});
+  tracker.set_path(cells(centres));
+  tracker.update(0.0, 0.0, 0.0);
+  CHECK(tracker.update(0.02, 0.0, 0.0).twist.vx_m_per_s == Approx(0.3));
+  // 0.1 m before the corner: min(kp1, d / T, sqrt(2 a_b d)) = 0.1 / 0.5.
+  for (int k = 0; k < 190; ++k)
+    tracker.update(0.02 + 0.01 * k, 0.0, 0.0);
+  CHECK(tracker.update(1.9, 0.0, 0.0).twist.vx_m_per_s == Approx(0.1 / 0.5));
+  // 0.6 m before a stop at 1.1 m/s, constant braking binds: sqrt(2 a_b 0.6), a_b = 0.4.
+  TrackerParameters fast;
+  fast.speed_m_per_s = 1.1;
+  PathTracker quick(fast);
+  quick.set_path(cells(centres));
+  quick.update(0.0, 0.0, 0.0);
+  for (int k = 0; k < 140; ++k)
+    quick.update(0.01 * k, 0.0, 0.0);
+  CHECK(quick.update(1.4, 0.0, 0.0).twist.vx_m_per_s == Approx(std::sqrt(2 * 0.4 * 0.6)));
+}
+
+TEST_CASE("the acceleration limit holds in the world frame while the robot turns") {
+  // A robot driving at 1 m/s while it turns at 10 rad/s: in 10 ms it turned by 0.1 rad, so
+  // 1 m/s forward again is a world velocity turned by 0.1 rad, a change of 0.1 m/s, ten times
+  // what 1 m/s^2 allows. The limit keeps the world velocity's change to 0.01 m/s.
+  AccelerationLimit limit(1.0, 1000.0, 0.01);
+  limit.commit({1.0, 0.0, 10.0});
+  const omniflow::BodyTwist out = limit.limit({1.0, 0.0, 10.0});
+  const auto world = omniflow::world_from_robot(0.1, {out.vx_m_per_s, out.vz_m_per_s});
+  CHECK(std::hypot(world.x - 1.0, world.z) == Approx(0.01).epsilon(1e-9));
+  // Over a whole turn of the ideal base, every step's world velocity change stays within it.
+  Base base;
+  TrackerCommand command;
+  omniflow::PlanarVector previous{0.0, 0.0};
+  double largest = 0.0;
+  for (int k = 0; k < 300; ++k) {
+    command.twist = limit.limit({1.0, 0.0, 1.5});
+    limit.commit(command.twist);
+    const auto now = omniflow::world_from_robot(
+        base.theta, {command.twist.vx_m_per_s, command.twist.vz_m_per_s});
+    if (k > 150) largest = std::max(largest, std::hypot(now.x - previous.x, now.z - previous.z));
+    previous = now;
+    base.apply(command, 0.01);
+  }
+  CHECK(largest <= 0.01 * (1.0 + 1e-6));
+  CHECK(largest > 0.009);  // turning at 1.5 rad/s, it runs at the limit
+  // Not turning, the limit caps a step up at 0.01 m/s and lets a steady speed through.
+  AccelerationLimit straight(1.0, 4.0, 0.01);
+  straight.commit({1.0, 0.0, 0.0});
+  CHECK(straight.limit({1.0, 0.0, 0.0}).vx_m_per_s == Approx(1.0));
+  CHECK(straight.limit({2.0, 0.0, 0.0}).vx_m_per_s == Approx(1.01));
+  CHECK(straight.limit({1.0, 0.0, 1.0}).omega_rad_per_s == Approx(0.04));
 }

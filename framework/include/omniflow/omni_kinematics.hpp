@@ -86,6 +86,19 @@ class OmniKinematics final {
     return scale;
   }
 
+  /// The fastest pure translation (no turn) in the direction `direction_rad` of the robot frame
+  /// (0: x_R, forward) with no wheel above `max_rad_per_s`: by eq. 6 the wheels turn at
+  /// v |-sin(alpha_i) cos(psi) + cos(alpha_i) sin(psi)| / r = v |sin(psi - alpha_i)| / r, so
+  /// v_max(psi) = r phi'_max / max_i |sin(psi - alpha_i)|. For 120 degrees that lies between
+  /// r phi'_max (towards a wheel's axis) and r phi'_max / cos(30 deg) (between two wheels).
+  double max_translation_speed(double direction_rad, double max_rad_per_s) const {
+    const double c = std::cos(direction_rad), s = std::sin(direction_rad);
+    double largest = 0.0;
+    for (const auto& row : jacobian_)
+      largest = std::max(largest, std::abs(row[0] * c + row[1] * s));
+    return max_rad_per_s / largest;
+  }
+
   double wheel_radius_m() const { return wheel_radius_m_; }
   double center_to_wheel_m() const { return center_to_wheel_m_; }
 
