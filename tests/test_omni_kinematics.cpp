@@ -1,4 +1,6 @@
 // Eq. 6 and its inverse, saturation, and the planar helpers the navigation plugins share.
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 
@@ -25,6 +27,46 @@ TEST_CASE("eq. 6: each wheel's speed is its tangential contact velocity over r")
   CHECK(left[0] == Approx(0.5 / 0.05));
   CHECK(left[1] == Approx(-1.0 / 0.05));
   CHECK(left[2] == Approx(0.5 / 0.05));
+}
+
+TEST_CASE("eq. 6 is the paper's matrix, in the paper's axes, with its wheels renumbered") {
+  // The paper: |V_i| = M (V_x, V_z, omega_r) in its camera's axes, x to the right and z
+  // forward (the optical axis), V_i the rim speed r phi'_i. In ours (x_R forward, z_R left)
+  // its V_z is v_x and its V_x is -v_z. Our wheels 1, 2, 3 (60, 180, 300 degrees) are its
+  // 2, 3, 1: numbering them as the paper does is alpha_1 = -pi/3 (plugins/omni_controller
+  // README, "Eq. 6 and the paper's numbering").
+  const double h = std::sqrt(3.0) / 2.0, L = 0.20, r = 0.05;
+  const double paper[3][3] = {{-0.5, h, L}, {-0.5, -h, L}, {1.0, 0.0, L}};
+  const int ours_of_paper[3] = {2, 0, 1};  // the paper's wheel 1 is our wheel 3, and so on
+  const OmniKinematics shipped(r, L);
+  const OmniKinematics paper_numbering(r, L, -std::numbers::pi / 3);
+  for (const auto [right, forward, omega] :
+       {std::array{0.3, 0.0, 0.0}, {0.0, 0.7, 0.0}, {0.0, 0.0, 1.1}, {-0.4, 0.25, -0.6}}) {
+    const auto wheels = shipped.wheel_speeds({forward, -right, omega});
+    const auto renumbered = paper_numbering.wheel_speeds({forward, -right, omega});
+    for (int i = 0; i < 3; ++i) {
+      INFO("the paper's wheel " << i + 1 << ", (V_x, V_z, omega) = (" << right << ", " << forward
+                                << ", " << omega << ")");
+      const double expected = paper[i][0] * right + paper[i][1] * forward + paper[i][2] * omega;
+      CHECK(r * wheels[ours_of_paper[i]] == Approx(expected).margin(1e-12));
+      CHECK(r * renumbered[i] == Approx(expected).margin(1e-12));
+    }
+  }
+}
+
+TEST_CASE("the wheels' speed limit bounds a translation between r phi' and r phi' / cos 30 deg") {
+  const OmniKinematics kinematics(0.05, 0.20);
+  // Forward lies between wheels 1 and 3; wheel 2's rolling direction is sideways.
+  CHECK(kinematics.max_translation_speed(0.0, 20.0) ==
+        Approx(0.05 * 20.0 / std::cos(std::numbers::pi / 6)));
+  CHECK(kinematics.max_translation_speed(std::numbers::pi / 2, 20.0) == Approx(0.05 * 20.0));
+  // At that speed the busiest wheel is at its limit, in any direction.
+  for (double psi = -3.0; psi < 3.2; psi += 0.37) {
+    const double v = kinematics.max_translation_speed(psi, 20.0);
+    const auto wheels = kinematics.wheel_speeds({v * std::cos(psi), v * std::sin(psi), 0.0});
+    CHECK(std::max({std::abs(wheels[0]), std::abs(wheels[1]), std::abs(wheels[2])}) ==
+          Approx(20.0));
+  }
 }
 
 TEST_CASE("the inverse of eq. 6 recovers any twist, for any mounting angle") {

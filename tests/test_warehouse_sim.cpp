@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
 #include <catch2/catch.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -95,7 +96,12 @@ TEST_CASE("up to the wheels' limit, the tour reaches every goal with no collisio
   const auto at = out.find("allows at most ");
   REQUIRE(at != std::string::npos);
   const double limit = std::stod(out.substr(at + 15));
-  CHECK(limit == Approx(0.05 * 20.0 / std::cos(std::numbers::pi / 6)).epsilon(1e-4));
+  // Eq. 6 for the wheels of config/robot.yaml: forward lies between two wheels.
+  const YAML::Node robot =
+      YAML::LoadFile(std::string(OMNIFLOW_SOURCE_DIR) + "/config/robot.yaml")["wheel"];
+  CHECK(limit == Approx(robot["radius_m"].as<double>() * robot["max_speed_rad_per_s"].as<double>() /
+                        std::cos(std::numbers::pi / 6))
+                     .epsilon(1e-4));
   CHECK(omniflow::testing::run_cli(
             "check " + kGraph.string() + " --set controller.speed_m_per_s=" + std::to_string(limit),
             out) == 0);
