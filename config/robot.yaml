@@ -7,6 +7,10 @@ wheel:
   count: 3
   first_angle_rad: 1.0471975511965976  # alpha_1 = pi/3; wheels at 60, 180, 300 degrees from x_R
   max_speed_rad_per_s: 20.0            # motor limit after the gearbox
+  # Slip relative to the wheel's speed, a Gauss-Markov process: the simulator's, and the one the
+  # Kalman filter models (plugins/kalman_filter/README.md, "Wheel slip").
+  slip_stddev: 0.02
+  slip_correlation_time_s: 0.5
 body:
   center_to_wheel_m: 0.20  # L: distance from the robot centre to each wheel contact point
   footprint_radius_m: 0.30 # radius of the circle that contains the whole body
@@ -18,3 +22,9 @@ planning:
   # plus half a cell's diagonal (0.07 m at 0.1 m cells, since paths run through cell centres)
   # plus a few centimetres for tracking error.
   inflation_radius_m: 0.40
+# The simulated pose sensor of graphs/warehouse_sim.yaml (a stand-in for VO): white noise on x, z
+# and theta, for robot_sim and for the filter that fuses it.
+pose_sensor:
+  noise_m: 0.01
+  noise_rad: 0.01
+  rate_hz: 60.0

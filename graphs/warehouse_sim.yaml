@@ -62,10 +62,16 @@ nodes:
       first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
       max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
       footprint_radius_m: {file: ../config/robot.yaml, key: body.footprint_radius_m}
+      slip_stddev: {file: ../config/robot.yaml, key: wheel.slip_stddev}
+      slip_correlation_time_s: {file: ../config/robot.yaml, key: wheel.slip_correlation_time_s}
+      pose_rate_hz: {file: ../config/robot.yaml, key: pose_sensor.rate_hz}
+      pose_noise_m: {file: ../config/robot.yaml, key: pose_sensor.noise_m}
+      pose_noise_rad: {file: ../config/robot.yaml, key: pose_sensor.noise_rad}
       start_x_m: 2.0
       start_z_m: 1.5
       start_theta_rad: 0.0
 
+  # The sensors' noise as the simulator makes it, from the one place both read it.
   - name: filter
     plugin: kalman_filter
     rate_hz: 1000
@@ -74,6 +80,10 @@ nodes:
       wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
       center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
       first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      slip_stddev: {file: ../config/robot.yaml, key: wheel.slip_stddev}
+      slip_correlation_time_s: {file: ../config/robot.yaml, key: wheel.slip_correlation_time_s}
+      pose_stddev_m: {file: ../config/robot.yaml, key: pose_sensor.noise_m}
+      pose_stddev_rad: {file: ../config/robot.yaml, key: pose_sensor.noise_rad}
 
 connections:
   - map.grid -> planner.grid

@@ -26,65 +26,79 @@ double distance_to_segment(const omniflow::Waypoint& a, const omniflow::Waypoint
 }
 }  // namespace
 
-TEST_CASE("the warehouse tour: every goal reached, no collision, RMSE(track) under 2 cm") {
+TEST_CASE(
+    "the warehouse tour: every goal reached, no collision, RMSE(track) under 2 cm, on several "
+    "seeds") {
   const auto picture = omniflow::testing::make_temp_dir("warehouse") / "run.png";
-  const auto outcome =
-      omniflow::testing::run_graph_file(kGraph, {"mission.report_png=" + picture.string()});
-  REQUIRE(outcome.error.empty());
-  CHECK(outcome.reason == omniflow::StopReason::kFinished);
-  CHECK_THAT(outcome.scheduler->finished_by(), Catch::Contains("4 of 4 goals reached"));
-  CHECK(outcome.scalars.count("robot.collisions") == 0);
+#ifdef OMNIFLOW_SANITIZE_BUILD
+  const int seeds[] = {7};
+#else
+  const int seeds[] = {7, 1, 3, 10};  // the graph's own, and others
+#endif
+  for (const int seed : seeds) {
+    INFO("seed " << seed);
+    const auto outcome = omniflow::testing::run_graph_file(
+        kGraph, {"mission.report_png=" + picture.string(), fmt::format("scheduler.seed={}", seed)});
+    REQUIRE(outcome.error.empty());
+    CHECK(outcome.reason == omniflow::StopReason::kFinished);
+    CHECK_THAT(outcome.scheduler->finished_by(), Catch::Contains("4 of 4 goals reached"));
+    CHECK(outcome.scalars.count("robot.collisions") == 0);
 
-  // Every goal was visited: the true trajectory passes within 5 cm of it.
-  const auto& truth = outcome.poses.at("robot.true_pose");
-  for (auto [x, z] : {std::pair{10.0, 5.25}, {19.0, 12.25}, {27.0, 17.0}, {2.0, 1.5}}) {
-    double closest = std::numeric_limits<double>::infinity();
-    for (const auto& p : truth)
-      closest = std::min(closest, std::hypot(p.x_m - x, p.z_m - z));
-    INFO("goal (" << x << ", " << z << ")");
-    CHECK(closest < 0.05);
+    // Every goal was visited: the true trajectory passes within 5 cm of it.
+    const auto& truth = outcome.poses.at("robot.true_pose");
+    for (auto [x, z] : {std::pair{10.0, 5.25}, {19.0, 12.25}, {27.0, 17.0}, {2.0, 1.5}}) {
+      double closest = std::numeric_limits<double>::infinity();
+      for (const auto& p : truth)
+        closest = std::min(closest, std::hypot(p.x_m - x, p.z_m - z));
+      INFO("goal (" << x << ", " << z << ")");
+      CHECK(closest < 0.05);
+    }
+
+    // Eq. 11 against the whole plan in force, sampled at the tracker's 100 Hz while it tracks.
+    const auto& paths = outcome.paths.at("planner.path");
+    const auto& status = outcome.tracking.at("controller.status");
+    double sum = 0.0;
+    std::size_t samples = 0;
+    std::size_t plan = 0;
+    for (const auto& s : status) {
+      while (plan + 1 < paths.size() &&
+             paths[plan + 1].header.stamp_ns + 50'000'000 <= s.header.stamp_ns)
+        ++plan;
+      if (s.state != omniflow::TrackingState::kTranslating &&
+          s.state != omniflow::TrackingState::kRotating)
+        continue;
+      const auto& p = truth[static_cast<std::size_t>(s.header.stamp_ns / 1'000'000)];
+      REQUIRE(p.header.stamp_ns == s.header.stamp_ns);
+      const auto& w = paths[plan].waypoints;
+      double nearest = std::numeric_limits<double>::infinity();
+      for (std::size_t k = 0; k + 1 < w.size(); ++k)
+        nearest = std::min(nearest, distance_to_segment(w[k], w[k + 1], p.x_m, p.z_m));
+      sum += nearest * nearest;
+      ++samples;
+    }
+    // One sample per 100 Hz status while the plan is followed: all but the instants between a
+    // goal reached and the next plan.
+    REQUIRE(samples > 10000);
+    CHECK(samples <= status.size());
+    CHECK(static_cast<double>(samples) > 0.95 * static_cast<double>(status.size()));
+    const double rmse_track = std::sqrt(sum / static_cast<double>(samples));
+    INFO("RMSE(track) = " << rmse_track << " m over " << samples << " samples");
+    CHECK(rmse_track < 0.02);
+
+    // The filter agrees with the truth to about the pose sensor's noise and drift.
+    const auto& estimate = outcome.poses.at("filter.estimate");
+    double estimation = 0.0;
+    for (const auto& e : estimate) {
+      const auto& p = truth[static_cast<std::size_t>(e.header.stamp_ns / 1'000'000)];
+      estimation += std::pow(e.x_m - p.x_m, 2) + std::pow(e.z_m - p.z_m, 2);
+    }
+    CHECK(std::sqrt(estimation / static_cast<double>(estimate.size())) < 0.015);
+
+    const cv::Mat image = cv::imread(picture.string());
+    REQUIRE(!image.empty());
+    CHECK(image.cols == 1500);
+    CHECK(image.rows == 1000);
   }
-
-  // Eq. 11 against the whole plan in force, sampled at the tracker's 100 Hz while it tracks.
-  const auto& paths = outcome.paths.at("planner.path");
-  const auto& status = outcome.tracking.at("controller.status");
-  double sum = 0.0;
-  std::size_t samples = 0;
-  std::size_t plan = 0;
-  for (const auto& s : status) {
-    while (plan + 1 < paths.size() &&
-           paths[plan + 1].header.stamp_ns + 50'000'000 <= s.header.stamp_ns)
-      ++plan;
-    if (s.state != omniflow::TrackingState::kTranslating &&
-        s.state != omniflow::TrackingState::kRotating)
-      continue;
-    const auto& p = truth[static_cast<std::size_t>(s.header.stamp_ns / 1'000'000)];
-    REQUIRE(p.header.stamp_ns == s.header.stamp_ns);
-    const auto& w = paths[plan].waypoints;
-    double nearest = std::numeric_limits<double>::infinity();
-    for (std::size_t k = 0; k + 1 < w.size(); ++k)
-      nearest = std::min(nearest, distance_to_segment(w[k], w[k + 1], p.x_m, p.z_m));
-    sum += nearest * nearest;
-    ++samples;
-  }
-  REQUIRE(samples > 10000);
-  const double rmse_track = std::sqrt(sum / static_cast<double>(samples));
-  INFO("RMSE(track) = " << rmse_track << " m over " << samples << " samples");
-  CHECK(rmse_track < 0.02);
-
-  // The filter agrees with the truth to about the pose sensor's noise and drift.
-  const auto& estimate = outcome.poses.at("filter.estimate");
-  double estimation = 0.0;
-  for (const auto& e : estimate) {
-    const auto& p = truth[static_cast<std::size_t>(e.header.stamp_ns / 1'000'000)];
-    estimation += std::pow(e.x_m - p.x_m, 2) + std::pow(e.z_m - p.z_m, 2);
-  }
-  CHECK(std::sqrt(estimation / static_cast<double>(estimate.size())) < 0.015);
-
-  const cv::Mat image = cv::imread(picture.string());
-  REQUIRE(!image.empty());
-  CHECK(image.cols == 1500);
-  CHECK(image.rows == 1000);
 }
 
 TEST_CASE("up to the wheels' limit, the tour reaches every goal with no collision") {
@@ -128,6 +142,37 @@ TEST_CASE("up to the wheels' limit, the tour reaches every goal with no collisio
     }
     CHECK(fastest > 0.95 * speed);
   }
+}
+
+TEST_CASE("at the wheels' limit the filter, modelling the slip, keeps its poses and its track") {
+  // The simulator's slip is correlated over 0.5 s; the filter's white-noise equivalent of it
+  // (config/robot.yaml gives both the same slip) keeps the NIS gate's rejections under 1 % at
+  // full speed (0.6 % measured, against the gate's nominal 0.1 %: not yet consistent, see the
+  // filter's README) with no restart. Without it (filter.slip_stddev=0) the filter trusts the
+  // wheels too much as they speed up: 2.7 % rejected and 5 restarts.
+  auto rejected_share = [](const std::string& out, int& restarts) {
+    const auto at = out.find(" pose and ");
+    REQUIRE(at != std::string::npos);
+    const auto begin = out.rfind(' ', at - 1) + 1;
+    const double poses = std::stod(out.substr(begin, at - begin));
+    const auto updates = out.find("wheel updates, ", at);
+    const double rejected = std::stod(out.substr(updates + 15));
+    restarts = std::stoi(out.substr(out.find("rejected by the NIS gate, ", updates) + 26));
+    return rejected / (poses + rejected);
+  };
+  std::string modelled, white;
+  const std::string run = "run -q " + kGraph.string() +
+                          " --set controller.speed_m_per_s=1.15 --set mission.report_png=\"''\"";
+  REQUIRE(omniflow::testing::run_cli(run, modelled) == 0);
+  omniflow::testing::run_cli(run + " --set filter.slip_stddev=0", white);
+  int restarts_modelled = 0, restarts_white = 0;
+  const double share_modelled = rejected_share(modelled, restarts_modelled);
+  const double share_white = rejected_share(white, restarts_white);
+  INFO("rejected: " << 100 * share_modelled << " % with the slip modelled, " << 100 * share_white
+                    << " % without; restarts " << restarts_modelled << " and " << restarts_white);
+  CHECK(share_modelled < 0.01);
+  CHECK(restarts_modelled == 0);
+  CHECK(share_white > 2 * share_modelled);
 }
 
 TEST_CASE("a goal reached after a collision is not counted as reached, and the run fails") {

@@ -29,8 +29,17 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
     {"pose_stddev_rad", ParamType::kDouble, "rad", "0.01", 1e-9, 10.0, nullptr,
      "Eq. 10: standard deviation of the visual theta"},
     {"wheel_speed_stddev_rad_per_s", ParamType::kDouble, "rad/s", "1.0", 1e-9, 100.0, nullptr,
-     "White-noise equivalent of each encoder speed's error at the update rate, slip "
-     "included; carried through eq. 6"},
+     "White-noise equivalent of each encoder speed's error at the update rate that does not "
+     "grow with speed (quantisation, motor ripple); carried through eq. 6"},
+    {"slip_stddev", ParamType::kDouble, "", "0.0", 0.0, 1.0, nullptr,
+     "Wheel slip, relative to the wheel's speed, stationary standard deviation; 0: slip is in "
+     "wheel_speed_stddev_rad_per_s alone"},
+    {"slip_correlation_time_s", ParamType::kDouble, "s", "0.5", 1e-6, 1e6, nullptr,
+     "How long slip stays correlated: its white-noise equivalent at the update rate is matched "
+     "over slip_horizon_s"},
+    {"slip_horizon_s", ParamType::kDouble, "s", "0.0166667", 1e-6, 1e6, nullptr,
+     "The interval over which a slip error is matched: that of the visual poses, between "
+     "which the wheels alone carry the position"},
     {"nis_gate_probability", ParamType::kDouble, "", "0.999", 0.5, 1.0, nullptr,
      "Visual poses whose NIS exceeds this chi-square(3) quantile are rejected (1 disables)"},
     {"reinitialise_after_rejections", ParamType::kInt, "", "30", 1, 1e9, nullptr,
@@ -86,16 +95,16 @@ class KalmanFilterNode final : public omniflow::Node {
     pose_covariance_ =
         PlanarKalmanFilter::Vector3(pose_m * pose_m, pose_m * pose_m, pose_rad * pose_rad)
             .asDiagonal();
-    // Body-velocity covariance from independent wheel noise: J^-1 diag(sigma^2) J^-T.
-    const double wheel_variance = std::pow(p.get_double("wheel_speed_stddev_rad_per_s"), 2);
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) {
-        double sum = 0.0;
-        for (int w = 0; w < 3; ++w)
-          sum += kinematics_->inverse_row(i)[w] * kinematics_->inverse_row(j)[w];
-        body_velocity_covariance_(i, j) = wheel_variance * sum;
-      }
-    }
+    wheel_variance_ = std::pow(p.get_double("wheel_speed_stddev_rad_per_s"), 2);
+    // Slip s_i is a Gauss-Markov process (std sigma_s, correlation time tau) on each wheel's
+    // speed. Over a horizon T its mean has variance sigma_s^2 g(T / tau), with
+    // g(x) = 2 (x - 1 + exp(-x)) / x^2; white noise of variance q at the update interval dt
+    // averages to q dt / T. Equal over T: q = sigma_s^2 g(T / tau) T / dt, per unit of wheel
+    // speed squared. Between two visual poses, the slip is one error, not a thousand.
+    const double horizon = p.get_double("slip_horizon_s");
+    const double x = horizon / p.get_double("slip_correlation_time_s");
+    const double g = x < 1e-6 ? 1.0 : 2.0 * (x - 1.0 + std::exp(-x)) / (x * x);
+    slip_variance_per_speed2_ = std::pow(p.get_double("slip_stddev"), 2) * g * horizon / dt_s_;
     start_at_initial_pose_ = p.get_bool("start_at_initial_pose");
     initial_pose_ = {p.get_double("initial_x_m"), p.get_double("initial_z_m"),
                      p.get_double("initial_theta_rad")};
@@ -168,6 +177,24 @@ class KalmanFilterNode final : public omniflow::Node {
     // Eq. 6 inverted gives the body twist in the robot frame; the filter's velocities are in
     // the world frame, so the twist is turned by the current heading estimate.
     const omniflow::BodyTwist body = kinematics_->twist(wheels.wheel_rad_per_s);
+    // Body-velocity covariance from independent wheel noise, J^-1 diag(sigma_i^2) J^-T, each
+    // wheel's slip growing with its speed.
+    std::array<double, 3> variance{};
+    for (int w = 0; w < 3; ++w) {
+      const double speed = wheels.wheel_rad_per_s[static_cast<std::size_t>(w)];
+      variance[static_cast<std::size_t>(w)] =
+          wheel_variance_ + slip_variance_per_speed2_ * speed * speed;
+    }
+    PlanarKalmanFilter::Matrix3 body_velocity_covariance;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        double sum = 0.0;
+        for (int w = 0; w < 3; ++w)
+          sum += kinematics_->inverse_row(i)[w] * kinematics_->inverse_row(j)[w] *
+                 variance[static_cast<std::size_t>(w)];
+        body_velocity_covariance(i, j) = sum;
+      }
+    }
     const double theta = filter_->state()[PlanarKalmanFilter::kTheta];
     const omniflow::PlanarVector world =
         omniflow::world_from_robot(theta, {body.vx_m_per_s, body.vz_m_per_s});
@@ -175,7 +202,7 @@ class KalmanFilterNode final : public omniflow::Node {
     rotation.topLeftCorner<2, 2>() << std::cos(theta), -std::sin(theta), std::sin(theta),
         std::cos(theta);
     const PlanarKalmanFilter::Matrix3 covariance =
-        rotation * body_velocity_covariance_ * rotation.transpose();
+        rotation * body_velocity_covariance * rotation.transpose();
     wheel_updates_ += count ? 1 : 0;
     // Not gated: the encoders are the sensor that sees a real change of speed first, so a
     // gate would reject exactly the accelerations the constant-velocity model did not expect.
@@ -268,7 +295,8 @@ class KalmanFilterNode final : public omniflow::Node {
   std::optional<omniflow::OmniKinematics> kinematics_;
   double dt_s_ = 0.0;
   PlanarKalmanFilter::Matrix3 pose_covariance_ = PlanarKalmanFilter::Matrix3::Identity();
-  PlanarKalmanFilter::Matrix3 body_velocity_covariance_ = PlanarKalmanFilter::Matrix3::Identity();
+  double wheel_variance_ = 1.0;
+  double slip_variance_per_speed2_ = 0.0;
   double initial_speed_variance_ = 0.0;
   double initial_rate_variance_ = 0.0;
   bool initialised_ = false;

@@ -23,8 +23,6 @@ using Vector3 = PlanarKalmanFilter::Vector3;
 
 constexpr double kDt = 0.001;
 const PlanarKalmanFilter::ProcessNoise kNoise{1.0, 1.0, 4.0};
-/// Fig. 11's process noise: theta'' ~ N(0, 0.1^2).
-const PlanarKalmanFilter::ProcessNoise kPaperNoise{1.0, 1.0, 0.01};
 
 /// Truth that obeys eq. 8 and 9 exactly: white acceleration held over each step.
 class Truth {
@@ -141,46 +139,109 @@ TEST_CASE("over 50 seeded runs the mean NEES stays inside the 95 percent chi-squ
   CHECK(overall == Approx(6.0).margin(0.3));
 }
 
-TEST_CASE("Fig. 11: a step of theta' to -0.1 rad/s converges in about 0.3 s") {
-  // theta'' ~ N(0, 0.1^2) (k3 = 0.01) as in the figure, slip-free encoders with 0.1 rad/s
-  // noise per wheel carried through eq. 6, and visual theta noise 0.01 rad at 60 Hz.
-  const omniflow::OmniKinematics kinematics(0.05, 0.20);
-  double omega_variance = 0.0;
-  for (int w = 0; w < 3; ++w)
-    omega_variance += std::pow(0.1 * kinematics.inverse_row(2)[w], 2);
-  const Matrix3 velocity_q = Vector3(1e-4, 1e-4, omega_variance).asDiagonal();
+namespace {
+
+/// Fig. 11's experiment: the robot at rest for 2 s, then theta' steps to -0.1 rad/s; the filter
+/// fuses wheel rates at 1 kHz and visual poses at 60 Hz, both drawn with the noise it assumes.
+/// Returns the mean over seeds of the time at which the mean estimate (over seeds) first
+/// reaches 90 % of the step, and the mean absolute error from 0.5 s to 1 s after it.
+struct StepResponse {
+  double time_to_90_s = NAN;
+  double settled_error = 0.0;
+};
+StepResponse fig11_step(const PlanarKalmanFilter::ProcessNoise& noise,
+                        const Matrix3& pose_covariance, const Matrix3& velocity_covariance) {
   constexpr int kSeeds = 20;
-  constexpr int kStepAt = 2000;  // 2 s to settle first
-  double mean_time_to_90 = 0.0;
-  double mean_final_error = 0.0;
+  constexpr int kStepAt = 2000;
+  std::vector<double> mean_estimate(1000, 0.0);
+  StepResponse result;
   for (int seed = 0; seed < kSeeds; ++seed) {
     Truth truth(State::Zero(), 500 + static_cast<std::uint64_t>(seed));
-    PlanarKalmanFilter filter(kPaperNoise, std::numeric_limits<double>::infinity());
-    Covariance prior = Covariance::Identity() * 1e-2;
-    filter.reset(State::Zero(), prior);
-    double time_to_90 = NAN;
-    double final_error = 0.0;
+    PlanarKalmanFilter filter(noise, std::numeric_limits<double>::infinity());
+    filter.reset(State::Zero(), Covariance::Identity() * 1e-2);
     for (int k = 1; k < kStepAt + 1000; ++k) {
       const double rate = k < kStepAt ? 0.0 : -0.1;
       truth.step(kDt, {0.0, 0.0, 0.0}, {0.0, 0.0, rate});
       filter.predict(kDt);
-      filter.update_velocity(velocity_of(truth.state()) + truth.noise(velocity_q), velocity_q);
-      if (camera_frame(k)) filter.update_pose(pose_of(truth.state()), kPoseCovariance);
-      const double estimate = filter.state()[PlanarKalmanFilter::kOmega];
-      if (k >= kStepAt && std::isnan(time_to_90) && estimate <= -0.09) {
-        time_to_90 = (k - kStepAt) * kDt;
+      filter.update_velocity(velocity_of(truth.state()) + truth.noise(velocity_covariance),
+                             velocity_covariance);
+      if (camera_frame(k)) {
+        filter.update_pose(pose_of(truth.state()) + truth.noise(pose_covariance), pose_covariance);
       }
-      if (k >= kStepAt + 500) final_error += std::abs(estimate + 0.1) / 500.0;
+      if (k >= kStepAt) {
+        const double estimate = filter.state()[PlanarKalmanFilter::kOmega];
+        mean_estimate[static_cast<std::size_t>(k - kStepAt)] += estimate / kSeeds;
+        if (k >= kStepAt + 500) result.settled_error += std::abs(estimate + 0.1) / (500.0 * kSeeds);
+      }
     }
-    REQUIRE(!std::isnan(time_to_90));
-    mean_time_to_90 += time_to_90 / kSeeds;
-    mean_final_error += final_error / kSeeds;
   }
-  INFO("mean time to 90 % of the step: " << mean_time_to_90
-                                         << " s, mean error after 0.5 s: " << mean_final_error);
-  CHECK(mean_time_to_90 >= 0.2);
-  CHECK(mean_time_to_90 <= 0.45);
-  CHECK(mean_final_error < 0.005);
+  for (std::size_t k = 0; k < mean_estimate.size(); ++k) {
+    if (mean_estimate[k] <= -0.09) {
+      result.time_to_90_s = static_cast<double>(k) * kDt;
+      break;
+    }
+  }
+  return result;
+}
+
+/// The wheel rates' covariance in the robot frame, J^-1 diag(sigma^2) J^-T (the node's, at
+/// theta = 0).
+Matrix3 wheel_covariance(double wheel_stddev_rad_per_s) {
+  const omniflow::OmniKinematics kinematics(0.05, 0.20);
+  Matrix3 q;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      double sum = 0.0;
+      for (int w = 0; w < 3; ++w)
+        sum += kinematics.inverse_row(i)[w] * kinematics.inverse_row(j)[w];
+      q(i, j) = wheel_stddev_rad_per_s * wheel_stddev_rad_per_s * sum;
+    }
+  }
+  return q;
+}
+
+}  // namespace
+
+TEST_CASE("Fig. 11 with the node's defaults: a step of theta' to -0.1 rad/s in under 0.3 s") {
+  // kalman_filter's defaults: k1 = k2 = 1, k3 = 4, 1 rad/s per wheel through eq. 6, visual
+  // pose 0.01 m and 0.01 rad; the measurements carry exactly that noise.
+  const auto response =
+      fig11_step({1.0, 1.0, 4.0}, Vector3(1e-4, 1e-4, 1e-4).asDiagonal(), wheel_covariance(1.0));
+  INFO("90 % after " << response.time_to_90_s << " s, error after 0.5 s " << response.settled_error
+                     << " rad/s");
+  REQUIRE(!std::isnan(response.time_to_90_s));
+  CHECK(response.time_to_90_s < 0.3);  // the paper's "about 0.3 s", and sooner
+  CHECK(response.settled_error < 0.02);
+}
+
+TEST_CASE("Fig. 11 with the paper's settings: k3 = 0.1^2 and eq. 10's Q do not give 0.3 s") {
+  // Eq. 10's Q, read in rad^2 and rad^2/s^2 (the paper gives no unit): cov[theta, theta] =
+  // 1023.684, cov[theta', theta'] = 25.228; their covariance 0.221 (a correlation of 0.0014)
+  // has no place in separate pose and rate updates and is left out. Theta'' ~ N(0, 0.1^2).
+  const Matrix3 pose_q = Vector3(1e-4, 1e-4, 1023.684).asDiagonal();
+  Matrix3 rate_q = wheel_covariance(1.0);
+  rate_q(2, 2) = 25.228;
+  rate_q(0, 2) = rate_q(2, 0) = rate_q(1, 2) = rate_q(2, 1) = 0.0;
+  const auto response = fig11_step({1.0, 1.0, 0.01}, pose_q, rate_q);
+  INFO("90 % after " << response.time_to_90_s << " s, error after 0.5 s " << response.settled_error
+                     << " rad/s");
+  // With so little process noise and so noisy a rate, the filter takes far longer than the
+  // figure's 0.3 s (or never gets there in the second after the step): the paper's Q must be
+  // in other units than these, or its filter was not this one (README, "Fig. 11").
+  CHECK((std::isnan(response.time_to_90_s) || response.time_to_90_s > 0.6));
+  // Read in milliradians instead (sigma_theta = 32 mrad, sigma_theta' = 5 mrad/s), the rate
+  // is trusted so much that the step is followed in about 0.1 s: faster than the figure's
+  // 0.3 s. Neither reading gives the figure.
+  Matrix3 milli_rate_q = rate_q;
+  milli_rate_q(2, 2) = 25.228e-6;
+  const auto milli =
+      fig11_step({1.0, 1.0, 0.01}, Vector3(1e-4, 1e-4, 1023.684e-6).asDiagonal(), milli_rate_q);
+  WARN("Fig. 11, the paper's k3 and eq. 10's Q: in rad, 90 % after "
+       << response.time_to_90_s << " s (error after 0.5 s " << response.settled_error
+       << " rad/s); in mrad, after " << milli.time_to_90_s << " s (error " << milli.settled_error
+       << " rad/s)");
+  REQUIRE(!std::isnan(milli.time_to_90_s));
+  CHECK(milli.time_to_90_s < 0.2);
 }
 
 TEST_CASE("the heading estimate follows a robot spinning through +-pi without a jump") {
