@@ -8,8 +8,11 @@
 #include <filesystem>
 #include <functional>
 #include <limits>
+#include <queue>
 #include <random>
 #include <string>
+#include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include <fmt/format.h>
@@ -72,6 +75,76 @@ std::vector<Query> random_queries(const Grid& grid, int count, std::uint64_t see
     queries.push_back({a, b});
   }
   return queries;
+}
+
+/// Algorithm 1 to the letter, for Fig. 10 like for like: a binary-heap open set (an improved
+/// node is removed, line 14: here marked and skipped when popped), a hash-table closed set, the
+/// Manhattan h the paper names (inadmissible with diagonal steps), the loop ending as soon as
+/// End enters the open set (line 5), and "can't find path" whenever an expanded node has no
+/// neighbour left to count (lines 9-25). The path is End's chain of fathers at that moment.
+struct LiteralResult {
+  bool found = false;
+  double length = 0.0;
+};
+LiteralResult literal_algorithm1(const Grid& grid, Cell start, Cell end, bool count_test = true) {
+  const auto h = [&](Cell c) {
+    return static_cast<double>(std::abs(c.x - end.x) + std::abs(c.y - end.y));
+  };
+  const auto index = [&](Cell c) { return static_cast<int>(grid.index(c)); };
+  std::unordered_map<int, double> g;
+  std::unordered_map<int, int> father;
+  std::unordered_set<int> open, closed;
+  using Entry = std::pair<double, int>;  // f, node
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> heap;
+  g[index(start)] = 0.0;
+  heap.push({h(start), index(start)});
+  open.insert(index(start));
+  while (open.count(index(end)) == 0) {
+    int i = -1;
+    while (!heap.empty()) {  // the min-f node still in open
+      const auto [f, node] = heap.top();
+      heap.pop();
+      if (open.count(node) != 0 && f == g[node] + h({node % grid.width(), node / grid.width()})) {
+        i = node;
+        break;
+      }
+    }
+    if (i < 0) return {};  // open ran empty: the pseudocode has no line for it
+    open.erase(i);
+    closed.insert(i);
+    const Cell ci{i % grid.width(), i / grid.width()};
+    int count = 0;
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (dx == 0 && dy == 0) continue;
+        const Cell cj{ci.x + dx, ci.y + dy};
+        if (grid.blocked(cj)) continue;
+        if (dx != 0 && dy != 0 &&
+            (grid.blocked({ci.x + dx, ci.y}) || grid.blocked({ci.x, ci.y + dy})))
+          continue;
+        const int j = index(cj);
+        if (closed.count(j) != 0) continue;
+        ++count;
+        const double cost = g[i] + (dx != 0 && dy != 0 ? std::sqrt(2.0) : 1.0);
+        if (open.count(j) != 0 && cost < g[j]) open.erase(j);
+        if (open.count(j) == 0 && closed.count(j) == 0) {
+          open.insert(j);
+          g[j] = cost;
+          heap.push({cost + h(cj), j});
+          father[j] = i;
+        }
+      }
+    }
+    if (count_test && count == 0) return {};  // "can't find path"
+  }
+  LiteralResult result{true, 0.0};
+  for (int node = index(end); node != index(start); node = father[node]) {
+    const int previous = father[node];
+    const int dx = node % grid.width() - previous % grid.width();
+    const int dy = node / grid.width() - previous / grid.width();
+    result.length += dx != 0 && dy != 0 ? std::sqrt(2.0) : 1.0;
+  }
+  return result;
 }
 
 /// The same 8-connected, no-corner-cutting grid as a Boost graph, built once per map (untimed).
@@ -296,8 +369,9 @@ int main(int argc, char** argv) {
   if (only.empty()) {
     fmt::print(
         "\nFig. 10 reproduction: warehouse-like grids (seed 7), 50 fixed start/goal pairs each\n");
-    fmt::print("  {:<14} {:>14} {:>14} {:>14} {:>12} {:>14}\n", "grid", "list A* us", "heap A* us",
-               "Dijkstra us", "heap/list", "Dijkstra/list");
+    fmt::print("  {:<14} {:>14} {:>14} {:>14} {:>12} {:>14}   {:<34} {}\n", "grid", "list A* us",
+               "heap A* us", "Dijkstra us", "heap/list", "Dijkstra/list", "Algorithm 1 as printed",
+               "without its count == 0 test");
   }
   std::vector<std::pair<std::string, Grid>> fig10;
   for (auto [w, h] : {std::pair{168, 120}, std::pair{336, 240}, std::pair{672, 480}}) {
@@ -323,13 +397,55 @@ int main(int argc, char** argv) {
         queries, expected,
         [&](const Query& q) { return search.dijkstra(q.start, q.goal, Connectivity::kEight); },
         "dijkstra");
-    fmt::print("  {:<14} {:>14.1f} {:>14.1f} {:>14.1f} {:>12.3f} {:>14.2f}\n",
+    // Algorithm 1 as printed, and without its count == 0 test (Manhattan's h alone): timed the
+    // same way, and scored against the optimal lengths.
+    struct Literal {
+      double us = std::numeric_limits<double>::infinity();
+      int false_no_path = 0, found = 0;
+      double excess_sum = 0.0, excess_max = 0.0;
+    };
+    auto literal = [&](bool count_test) {
+      Literal best;
+      for (int pass = 0; pass < g_passes; ++pass) {
+        Literal l;
+        const auto begin = std::chrono::steady_clock::now();
+        for (std::size_t k = 0; k < queries.size(); ++k) {
+          const LiteralResult r =
+              literal_algorithm1(grid, queries[k].start, queries[k].goal, count_test);
+          if (!r.found) {
+            ++l.false_no_path;  // every query has a path (random_queries checks)
+            continue;
+          }
+          ++l.found;
+          const double excess = r.length / expected[k] - 1.0;
+          l.excess_sum += excess;
+          l.excess_max = std::max(l.excess_max, excess);
+        }
+        l.us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - begin)
+                   .count() /
+               static_cast<double>(queries.size());
+        if (l.us < best.us) best = l;
+      }
+      return best;
+    };
+    const Literal printed = literal(true), manhattan = literal(false);
+    auto cell = [&](const Literal& l) {
+      return fmt::format("{:.1f} us, {} of {}, {:.1f} % / {:.1f} %", l.us, l.false_no_path,
+                         queries.size(), l.found > 0 ? 100.0 * l.excess_sum / l.found : 0.0,
+                         100.0 * l.excess_max);
+    };
+    fmt::print("  {:<14} {:>14.1f} {:>14.1f} {:>14.1f} {:>12.3f} {:>14.2f}   {:<34} {}\n",
                fmt::format("{}x{}", w, h), list.mean_us, heap.mean_us, dijkstra.mean_us,
-               heap.mean_us / list.mean_us, dijkstra.mean_us / list.mean_us);
+               heap.mean_us / list.mean_us, dijkstra.mean_us / list.mean_us, cell(printed),
+               cell(manhattan));
     fig10.emplace_back(fmt::format("warehouse {}x{}", w, h), std::move(grid));
   }
   if (only.empty())
-    fmt::print("  (the paper: heap A* about 1/5 of list A*, Dijkstra about 10x list A*)\n");
+    fmt::print(
+        "  (the paper: heap A* about 1/5 of list A*, Dijkstra about 10x list A*; Algorithm 1:\n"
+        "   hashed closed set, Manhattan h, stops when End enters open, count == 0 gives up; each\n"
+        "   cell: time per query, false 'no path' of 50, its paths longer than the optimal by\n"
+        "   mean / worst over those it found)\n");
 
   fmt::print(
       "\nAgainst the library peer (speed-up relative to Boost.Graph; memory = search state per "
