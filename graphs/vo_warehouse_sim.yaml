@@ -63,6 +63,8 @@ nodes:
       wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
       center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
       first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      slip_stddev: {file: ../config/robot.yaml, key: wheel.slip_stddev}
+      slip_correlation_time_s: {file: ../config/robot.yaml, key: wheel.slip_correlation_time_s}
       max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
       footprint_radius_m: {file: ../config/robot.yaml, key: body.footprint_radius_m}
       start_x_m: 2.0
@@ -106,6 +108,8 @@ nodes:
       wheel_radius_m: {file: ../config/robot.yaml, key: wheel.radius_m}
       center_to_wheel_m: {file: ../config/robot.yaml, key: body.center_to_wheel_m}
       first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
+      slip_stddev: {file: ../config/robot.yaml, key: wheel.slip_stddev}
+      slip_correlation_time_s: {file: ../config/robot.yaml, key: wheel.slip_correlation_time_s}
 
 connections:
   - map.grid -> planner.grid

@@ -144,12 +144,12 @@ TEST_CASE("up to the wheels' limit, the tour reaches every goal with no collisio
   }
 }
 
-TEST_CASE("at the wheels' limit the filter, modelling the slip, keeps its poses and its track") {
-  // The simulator's slip is correlated over 0.5 s; the filter's white-noise equivalent of it
-  // (config/robot.yaml gives both the same slip) keeps the NIS gate's rejections under 1 % at
-  // full speed (0.6 % measured, against the gate's nominal 0.1 %: not yet consistent, see the
-  // filter's README) with no restart. Without it (filter.slip_stddev=0) the filter trusts the
-  // wheels too much as they speed up: 2.7 % rejected and 5 restarts.
+TEST_CASE("at the wheels' limit the filter's slip states keep the NIS gate consistent") {
+  // The simulator's slip is correlated over 0.5 s; config/robot.yaml gives the filter the same
+  // slip, which it estimates as three more states. The gate's nominal share is 0.1 %; measured
+  // 0.11 % at 2 % slip and 0.14 % at 10 % (seeds 1-10, plugins/kalman_filter/README.md). The
+  // paper's six states (filter.slip_stddev=0) trust the wheels as they speed up: 2.1 %
+  // rejected at 2 % slip, and restarts.
   auto rejected_share = [](const std::string& out, int& restarts) {
     const auto at = out.find(" pose and ");
     REQUIRE(at != std::string::npos);
@@ -160,19 +160,28 @@ TEST_CASE("at the wheels' limit the filter, modelling the slip, keeps its poses 
     restarts = std::stoi(out.substr(out.find("rejected by the NIS gate, ", updates) + 26));
     return rejected / (poses + rejected);
   };
-  std::string modelled, white;
   const std::string run = "run -q " + kGraph.string() +
-                          " --set controller.speed_m_per_s=1.15 --set mission.report_png=\"''\"";
+                          " --set controller.speed_m_per_s=1.1547 --set mission.report_png=\"''\"";
+  std::string modelled, heavy, paper;
   REQUIRE(omniflow::testing::run_cli(run, modelled) == 0);
-  omniflow::testing::run_cli(run + " --set filter.slip_stddev=0", white);
-  int restarts_modelled = 0, restarts_white = 0;
+  // At 10 % slip the tracker may give a goal up (it is not told the slip); the estimate is
+  // what is under test here.
+  omniflow::testing::run_cli(
+      run + " --set robot.slip_stddev=0.1 --set filter.slip_stddev=0.1 --duration 120", heavy);
+  omniflow::testing::run_cli(run + " --set filter.slip_stddev=0", paper);
+  int restarts_modelled = 0, restarts_heavy = 0, restarts_paper = 0;
   const double share_modelled = rejected_share(modelled, restarts_modelled);
-  const double share_white = rejected_share(white, restarts_white);
-  INFO("rejected: " << 100 * share_modelled << " % with the slip modelled, " << 100 * share_white
-                    << " % without; restarts " << restarts_modelled << " and " << restarts_white);
-  CHECK(share_modelled < 0.01);
+  const double share_heavy = rejected_share(heavy, restarts_heavy);
+  const double share_paper = rejected_share(paper, restarts_paper);
+  INFO("rejected: " << 100 * share_modelled << " % with slip states, " << 100 * share_heavy
+                    << " % at 10 % slip, " << 100 * share_paper
+                    << " % with the paper's six states; restarts " << restarts_modelled << ", "
+                    << restarts_heavy << " and " << restarts_paper);
+  CHECK(share_modelled < 0.003);
   CHECK(restarts_modelled == 0);
-  CHECK(share_white > 2 * share_modelled);
+  CHECK(share_heavy < 0.003);
+  CHECK(restarts_heavy == 0);
+  CHECK(share_paper > 3 * share_modelled);
 }
 
 TEST_CASE("a goal reached after a collision is not counted as reached, and the run fails") {

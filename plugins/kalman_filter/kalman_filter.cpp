@@ -9,7 +9,6 @@
 
 #include "omniflow/omni_geometry_params.hpp"
 #include "omniflow/omni_kinematics.hpp"
-#include "omniflow/planar_geometry.hpp"
 #include "omniflow/plugin.hpp"
 #include "planar_kalman_filter.hpp"
 
@@ -20,10 +19,12 @@ using omniflow::PortDirection;
 using omniflow::estimation::PlanarKalmanFilter;
 
 constexpr omniflow::ParamDecl kOwnParams[] = {
-    {"k1", ParamType::kDouble, "m^2/s^4", "1.0", 0.0, 1e6, nullptr, "Eq. 9: variance of x''"},
-    {"k2", ParamType::kDouble, "m^2/s^4", "1.0", 0.0, 1e6, nullptr, "Eq. 9: variance of z''"},
-    {"k3", ParamType::kDouble, "rad^2/s^4", "4.0", 0.0, 1e6, nullptr,
-     "Eq. 9: variance of theta'' (the paper's Fig. 11 uses 0.1^2)"},
+    {"k1", ParamType::kDouble, "m^2/s^4", "30.0", 0.0, 1e6, nullptr,
+     "Eq. 9: variance of x'' per predict step (README: from the acceleration limit)"},
+    {"k2", ParamType::kDouble, "m^2/s^4", "30.0", 0.0, 1e6, nullptr,
+     "Eq. 9: variance of z'' per predict step"},
+    {"k3", ParamType::kDouble, "rad^2/s^4", "480.0", 0.0, 1e6, nullptr,
+     "Eq. 9: variance of theta'' per predict step (the paper's Fig. 11 uses 0.1^2)"},
     {"pose_stddev_m", ParamType::kDouble, "m", "0.01", 1e-9, 100.0, nullptr,
      "Eq. 10: standard deviation of the visual x and z"},
     {"pose_stddev_rad", ParamType::kDouble, "rad", "0.01", 1e-9, 10.0, nullptr,
@@ -32,14 +33,10 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "White-noise equivalent of each encoder speed's error at the update rate that does not "
      "grow with speed (quantisation, motor ripple); carried through eq. 6"},
     {"slip_stddev", ParamType::kDouble, "", "0.0", 0.0, 1.0, nullptr,
-     "Wheel slip, relative to the wheel's speed, stationary standard deviation; 0: slip is in "
-     "wheel_speed_stddev_rad_per_s alone"},
+     "Wheel slip relative to the wheel's speed, stationary standard deviation: each wheel's "
+     "slip is a state that the visual poses estimate (0: none, the paper's six states)"},
     {"slip_correlation_time_s", ParamType::kDouble, "s", "0.5", 1e-6, 1e6, nullptr,
-     "How long slip stays correlated: its white-noise equivalent at the update rate is matched "
-     "over slip_horizon_s"},
-    {"slip_horizon_s", ParamType::kDouble, "s", "0.0166667", 1e-6, 1e6, nullptr,
-     "The interval over which a slip error is matched: that of the visual poses, between "
-     "which the wheels alone carry the position"},
+     "How long slip stays correlated: the time constant of its Gauss-Markov model"},
     {"nis_gate_probability", ParamType::kDouble, "", "0.999", 0.5, 1.0, nullptr,
      "Visual poses whose NIS exceeds this chi-square(3) quantile are rejected (1 disables)"},
     {"reinitialise_after_rejections", ParamType::kInt, "", "30", 1, 1e9, nullptr,
@@ -86,9 +83,11 @@ class KalmanFilterNode final : public omniflow::Node {
     const double gate = probability >= 1.0
                             ? std::numeric_limits<double>::infinity()
                             : omniflow::estimation::chi_square_quantile(probability, 3);
-    filter_.emplace(PlanarKalmanFilter::ProcessNoise{p.get_double("k1"), p.get_double("k2"),
-                                                     p.get_double("k3")},
-                    gate);
+    filter_.emplace(
+        PlanarKalmanFilter::ProcessNoise{p.get_double("k1"), p.get_double("k2"), p.get_double("k3"),
+                                         p.get_double("slip_stddev"),
+                                         p.get_double("slip_correlation_time_s")},
+        gate);
     kinematics_.emplace(omniflow::omni_kinematics_from(p));
     const double pose_m = p.get_double("pose_stddev_m");
     const double pose_rad = p.get_double("pose_stddev_rad");
@@ -96,15 +95,7 @@ class KalmanFilterNode final : public omniflow::Node {
         PlanarKalmanFilter::Vector3(pose_m * pose_m, pose_m * pose_m, pose_rad * pose_rad)
             .asDiagonal();
     wheel_variance_ = std::pow(p.get_double("wheel_speed_stddev_rad_per_s"), 2);
-    // Slip s_i is a Gauss-Markov process (std sigma_s, correlation time tau) on each wheel's
-    // speed. Over a horizon T its mean has variance sigma_s^2 g(T / tau), with
-    // g(x) = 2 (x - 1 + exp(-x)) / x^2; white noise of variance q at the update interval dt
-    // averages to q dt / T. Equal over T: q = sigma_s^2 g(T / tau) T / dt, per unit of wheel
-    // speed squared. Between two visual poses, the slip is one error, not a thousand.
-    const double horizon = p.get_double("slip_horizon_s");
-    const double x = horizon / p.get_double("slip_correlation_time_s");
-    const double g = x < 1e-6 ? 1.0 : 2.0 * (x - 1.0 + std::exp(-x)) / (x * x);
-    slip_variance_per_speed2_ = std::pow(p.get_double("slip_stddev"), 2) * g * horizon / dt_s_;
+    slip_variance_ = std::pow(p.get_double("slip_stddev"), 2);
     start_at_initial_pose_ = p.get_bool("start_at_initial_pose");
     initial_pose_ = {p.get_double("initial_x_m"), p.get_double("initial_z_m"),
                      p.get_double("initial_theta_rad")};
@@ -132,15 +123,19 @@ class KalmanFilterNode final : public omniflow::Node {
       // position to. A filter whose poses keep failing the gate has lost track (a kidnapped
       // robot, a wrong prior) and starts again the same way, rather than ignoring the camera for
       // ever.
-      PlanarKalmanFilter::State s;
+      PlanarKalmanFilter::State s = PlanarKalmanFilter::State::Zero();
       PlanarKalmanFilter::Covariance p = PlanarKalmanFilter::Covariance::Zero();
       if (start_at_initial_pose_ && !started_) {
-        s << initial_pose_[0], 0.0, initial_pose_[1], 0.0, initial_pose_[2], 0.0;
+        s[PlanarKalmanFilter::kX] = initial_pose_[0];
+        s[PlanarKalmanFilter::kZ] = initial_pose_[1];
+        s[PlanarKalmanFilter::kTheta] = initial_pose_[2];
         p(PlanarKalmanFilter::kX, PlanarKalmanFilter::kX) = initial_pose_variance_;
         p(PlanarKalmanFilter::kZ, PlanarKalmanFilter::kZ) = initial_pose_variance_;
       } else {
         if (pose == nullptr) return omniflow::Status::ok();
-        s << pose->x_m, 0.0, pose->z_m, 0.0, pose->theta_rad, 0.0;
+        s[PlanarKalmanFilter::kX] = pose->x_m;
+        s[PlanarKalmanFilter::kZ] = pose->z_m;
+        s[PlanarKalmanFilter::kTheta] = pose->theta_rad;
         p(PlanarKalmanFilter::kX, PlanarKalmanFilter::kX) = pose_covariance_(0, 0);
         p(PlanarKalmanFilter::kZ, PlanarKalmanFilter::kZ) = pose_covariance_(1, 1);
         pose = nullptr;  // used up by the initialisation
@@ -149,6 +144,8 @@ class KalmanFilterNode final : public omniflow::Node {
       p(PlanarKalmanFilter::kVx, PlanarKalmanFilter::kVx) = initial_speed_variance_;
       p(PlanarKalmanFilter::kVz, PlanarKalmanFilter::kVz) = initial_speed_variance_;
       p(PlanarKalmanFilter::kOmega, PlanarKalmanFilter::kOmega) = initial_rate_variance_;
+      for (int i = PlanarKalmanFilter::kFirstSlip; i < PlanarKalmanFilter::kStates; ++i)
+        p(i, i) = slip_variance_;  // unknown: its stationary spread; s = 0
       filter.reset(s, p);
       initialised_ = true;
       started_ = true;
@@ -174,40 +171,11 @@ class KalmanFilterNode final : public omniflow::Node {
 
  private:
   void update_from_wheels(const omniflow::WheelSpeeds& wheels, bool count = true) {
-    // Eq. 6 inverted gives the body twist in the robot frame; the filter's velocities are in
-    // the world frame, so the twist is turned by the current heading estimate.
-    const omniflow::BodyTwist body = kinematics_->twist(wheels.wheel_rad_per_s);
-    // Body-velocity covariance from independent wheel noise, J^-1 diag(sigma_i^2) J^-T, each
-    // wheel's slip growing with its speed.
-    std::array<double, 3> variance{};
-    for (int w = 0; w < 3; ++w) {
-      const double speed = wheels.wheel_rad_per_s[static_cast<std::size_t>(w)];
-      variance[static_cast<std::size_t>(w)] =
-          wheel_variance_ + slip_variance_per_speed2_ * speed * speed;
-    }
-    PlanarKalmanFilter::Matrix3 body_velocity_covariance;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) {
-        double sum = 0.0;
-        for (int w = 0; w < 3; ++w)
-          sum += kinematics_->inverse_row(i)[w] * kinematics_->inverse_row(j)[w] *
-                 variance[static_cast<std::size_t>(w)];
-        body_velocity_covariance(i, j) = sum;
-      }
-    }
-    const double theta = filter_->state()[PlanarKalmanFilter::kTheta];
-    const omniflow::PlanarVector world =
-        omniflow::world_from_robot(theta, {body.vx_m_per_s, body.vz_m_per_s});
-    PlanarKalmanFilter::Matrix3 rotation = PlanarKalmanFilter::Matrix3::Identity();
-    rotation.topLeftCorner<2, 2>() << std::cos(theta), -std::sin(theta), std::sin(theta),
-        std::cos(theta);
-    const PlanarKalmanFilter::Matrix3 covariance =
-        rotation * body_velocity_covariance * rotation.transpose();
     wheel_updates_ += count ? 1 : 0;
     // Not gated: the encoders are the sensor that sees a real change of speed first, so a
     // gate would reject exactly the accelerations the constant-velocity model did not expect.
-    filter_->update_velocity({world.x, world.z, body.omega_rad_per_s}, covariance,
-                             /*gated=*/false);
+    filter_->update_wheels(*kinematics_, wheels.wheel_rad_per_s, wheel_variance_,
+                           /*gated=*/false);
   }
 
   /// The posterior of this tick and the encoder reading it used, for fusing late poses.
@@ -296,7 +264,7 @@ class KalmanFilterNode final : public omniflow::Node {
   double dt_s_ = 0.0;
   PlanarKalmanFilter::Matrix3 pose_covariance_ = PlanarKalmanFilter::Matrix3::Identity();
   double wheel_variance_ = 1.0;
-  double slip_variance_per_speed2_ = 0.0;
+  double slip_variance_ = 0.0;
   double initial_speed_variance_ = 0.0;
   double initial_rate_variance_ = 0.0;
   bool initialised_ = false;
