@@ -1,12 +1,13 @@
 # Geometry of the three-wheeled omni-directional robot (TOMR). SI units.
-# Wheels are numbered as in the paper's eq. 6, 120 degrees apart.
+# Wheels numbered as in the paper's eq. 6 (its rows 1, 2, 3; the drives are wired so).
 robot:
   name: tomr-prototype
 wheel:
-  radius_m: 0.05           # r: omni-wheel radius
+  radius_m: 0.03           # r: the paper's 60 mm omni wheel (section IV)
   count: 3
-  first_angle_rad: 1.0471975511965976  # alpha_1 = pi/3; wheels at 60, 180, 300 degrees from x_R
-  max_speed_rad_per_s: 20.0            # motor limit after the gearbox
+  first_angle_rad: -1.0471975511965976  # alpha_1 = -pi/3; wheels at -60, 60, 180 degrees from x_R
+  # Motor limit after the gearbox (318 rpm): r phi'_max = 1 m/s. The paper gives no motor speed.
+  max_speed_rad_per_s: 33.333333333333336
   # Slip relative to the wheel's speed, a Gauss-Markov process: the simulator's, and the one the
   # Kalman filter models (plugins/kalman_filter/README.md, "Wheel slip").
   slip_stddev: 0.02

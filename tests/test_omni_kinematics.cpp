@@ -13,50 +13,50 @@ using omniflow::BodyTwist;
 using omniflow::OmniKinematics;
 
 TEST_CASE("eq. 6: each wheel's speed is its tangential contact velocity over r") {
-  const OmniKinematics kinematics(0.05, 0.20);
+  const OmniKinematics kinematics(0.03, 0.20);  // the default numbering, the paper's
   // Pure rotation: every wheel turns at L omega / r.
   for (double w : kinematics.wheel_speeds({0.0, 0.0, 1.0}))
-    CHECK(w == Approx(0.20 / 0.05));
-  // Forward at 1 m/s with wheels at 60, 180 and 300 degrees: -sin(alpha_i) / r.
+    CHECK(w == Approx(0.20 / 0.03));
+  // Forward at 1 m/s with wheels at -60, 60 and 180 degrees: -sin(alpha_i) / r.
   const auto forward = kinematics.wheel_speeds({1.0, 0.0, 0.0});
-  CHECK(forward[0] == Approx(-std::sin(std::numbers::pi / 3) / 0.05));
-  CHECK(forward[1] == Approx(0.0).margin(1e-12));
-  CHECK(forward[2] == Approx(std::sin(std::numbers::pi / 3) / 0.05));
+  CHECK(forward[0] == Approx(std::sin(std::numbers::pi / 3) / 0.03));
+  CHECK(forward[1] == Approx(-std::sin(std::numbers::pi / 3) / 0.03));
+  CHECK(forward[2] == Approx(0.0).margin(1e-12));
   // Sideways: cos(alpha_i) / r.
   const auto left = kinematics.wheel_speeds({0.0, 1.0, 0.0});
-  CHECK(left[0] == Approx(0.5 / 0.05));
-  CHECK(left[1] == Approx(-1.0 / 0.05));
-  CHECK(left[2] == Approx(0.5 / 0.05));
+  CHECK(left[0] == Approx(0.5 / 0.03));
+  CHECK(left[1] == Approx(0.5 / 0.03));
+  CHECK(left[2] == Approx(-1.0 / 0.03));
 }
 
 TEST_CASE("eq. 6 is the paper's matrix, in the paper's axes, with its wheels renumbered") {
   // The paper: |V_i| = M (V_x, V_z, omega_r) in its camera's axes, x to the right and z
   // forward (the optical axis), V_i the rim speed r phi'_i. In ours (x_R forward, z_R left)
-  // its V_z is v_x and its V_x is -v_z. Our wheels 1, 2, 3 (60, 180, 300 degrees) are its
-  // 2, 3, 1: numbering them as the paper does is alpha_1 = -pi/3 (plugins/omni_controller
-  // README, "Eq. 6 and the paper's numbering").
-  const double h = std::sqrt(3.0) / 2.0, L = 0.20, r = 0.05;
+  // its V_z is v_x and its V_x is -v_z. The default alpha_1 = -pi/3 numbers the wheels as the
+  // paper does; the earlier pi/3 (60, 180, 300 degrees) made ours 1, 2, 3 its 2, 3, 1
+  // (plugins/omni_controller/README.md, "Eq. 6 against the paper's letter").
+  const double h = std::sqrt(3.0) / 2.0, L = 0.20, r = 0.03;
   const double paper[3][3] = {{-0.5, h, L}, {-0.5, -h, L}, {1.0, 0.0, L}};
-  const int ours_of_paper[3] = {2, 0, 1};  // the paper's wheel 1 is our wheel 3, and so on
+  const int earlier_of_paper[3] = {2, 0, 1};  // the paper's wheel 1 was our wheel 3, and so on
   const OmniKinematics shipped(r, L);
-  const OmniKinematics paper_numbering(r, L, -std::numbers::pi / 3);
+  const OmniKinematics earlier_numbering(r, L, std::numbers::pi / 3);
   for (const auto [right, forward, omega] :
        {std::array{0.3, 0.0, 0.0}, {0.0, 0.7, 0.0}, {0.0, 0.0, 1.1}, {-0.4, 0.25, -0.6}}) {
     const auto wheels = shipped.wheel_speeds({forward, -right, omega});
-    const auto renumbered = paper_numbering.wheel_speeds({forward, -right, omega});
+    const auto earlier = earlier_numbering.wheel_speeds({forward, -right, omega});
     for (int i = 0; i < 3; ++i) {
       INFO("the paper's wheel " << i + 1 << ", (V_x, V_z, omega) = (" << right << ", " << forward
                                 << ", " << omega << ")");
       const double expected = paper[i][0] * right + paper[i][1] * forward + paper[i][2] * omega;
-      CHECK(r * wheels[ours_of_paper[i]] == Approx(expected).margin(1e-12));
-      CHECK(r * renumbered[i] == Approx(expected).margin(1e-12));
+      CHECK(r * wheels[i] == Approx(expected).margin(1e-12));
+      CHECK(r * earlier[earlier_of_paper[i]] == Approx(expected).margin(1e-12));
     }
   }
 }
 
 TEST_CASE("the wheels' speed limit bounds a translation between r phi' and r phi' / cos 30 deg") {
   const OmniKinematics kinematics(0.05, 0.20);
-  // Forward lies between wheels 1 and 3; wheel 2's rolling direction is sideways.
+  // Forward lies between wheels 1 and 2; wheel 3's rolling direction is sideways.
   CHECK(kinematics.max_translation_speed(0.0, 20.0) ==
         Approx(0.05 * 20.0 / std::cos(std::numbers::pi / 6)));
   CHECK(kinematics.max_translation_speed(std::numbers::pi / 2, 20.0) == Approx(0.05 * 20.0));

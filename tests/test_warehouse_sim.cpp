@@ -147,9 +147,9 @@ TEST_CASE("up to the wheels' limit, the tour reaches every goal with no collisio
 TEST_CASE("at the wheels' limit the filter's slip states keep the NIS gate consistent") {
   // The simulator's slip is correlated over 0.5 s; config/robot.yaml gives the filter the same
   // slip, which it estimates as three more states. The gate's nominal share is 0.1 %; measured
-  // 0.11 % at 2 % slip and 0.14 % at 10 % (seeds 1-10, plugins/kalman_filter/README.md). The
-  // paper's six states (filter.slip_stddev=0) trust the wheels as they speed up: 2.1 %
-  // rejected at 2 % slip, and restarts.
+  // 0.14 % at 2 % slip and at 10 % (seeds 1-10, plugins/kalman_filter/README.md). The paper's
+  // six states (filter.slip_stddev=0) trust the wheels as they speed up: 4.9 % rejected at 2 %
+  // slip, and restarts.
   auto rejected_share = [](const std::string& out, int& restarts) {
     const auto at = out.find(" pose and ");
     REQUIRE(at != std::string::npos);

@@ -194,7 +194,7 @@ StepResponse fig11_step(const PlanarKalmanFilter::ProcessNoise& noise,
 /// The wheel rates' covariance in the robot frame, J^-1 diag(sigma^2) J^-T (the node's, at
 /// theta = 0).
 Matrix3 wheel_covariance(double wheel_stddev_rad_per_s) {
-  const omniflow::OmniKinematics kinematics(0.05, 0.20);
+  const omniflow::OmniKinematics kinematics(0.03, 0.20);  // config/robot.yaml's
   Matrix3 q;
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) {
@@ -221,7 +221,7 @@ TEST_CASE("Fig. 11 with the node's defaults: a step of theta' to -0.1 rad/s in u
   CHECK(response.time_to_90_s < 0.3);  // the paper's "about 0.3 s", and sooner
   // Settled, the rate is no noisier than the filter says (E|e| = sigma sqrt(2 / pi) for
   // Gaussian e). Less noisy, since this truth's rate holds still where eq. 9 lets it wander:
-  // measured 0.032 rad/s against a claimed 0.054 (0.043 as E|e|).
+  // measured 0.025 rad/s against a claimed 0.041 (0.033 as E|e|).
   const double claimed = response.claimed_stddev * std::sqrt(2.0 / std::numbers::pi);
   CHECK(response.settled_error < 1.1 * claimed);
   CHECK(response.settled_error < 0.05);
@@ -370,7 +370,7 @@ class SlippingRobot {
   double normal() { return normal_(random_); }
 
  private:
-  omniflow::OmniKinematics kinematics_{0.05, 0.20};
+  omniflow::OmniKinematics kinematics_{0.03, 0.20};  // config/robot.yaml's
   double speed_, slip_stddev_, wheel_stddev_;
   std::mt19937_64 random_;
   std::normal_distribution<double> normal_{0.0, 1.0};
@@ -438,7 +438,7 @@ TEST_CASE("with slip states the visual poses' NIS is chi-square(3) at every spee
       INFO("speed " << speed << " m/s, slip " << slip << ": mean NIS " << statistics.mean_nis
                     << ", " << 100 * statistics.rejected_share << " % rejected");
       // At 20 % the slip enters through 1 / (1 + s) too unevenly for one linearisation where it
-      // is poorly seen (slow wheels): measured 3.37 at 0.3 m/s, 2.99 at the limit.
+      // is poorly seen (slow wheels): measured 3.37 at 0.3 m/s, 3.02 at the limit.
       CHECK(statistics.mean_nis == Approx(3.0).margin(slip > 0.1 ? 0.5 : 0.25));
       CHECK(statistics.rejected_share < 0.005);  // nominal 0.1 %
     }

@@ -42,8 +42,8 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "brakes for its stops at 0.4 of it"},
     {"max_angular_acceleration_rad_per_s2", ParamType::kDouble, "rad/s^2", "4.0", 1e-3, 1e4,
      nullptr, "Limit on the change of the commanded turn rate"},
-    {"max_wheel_speed_rad_per_s", ParamType::kDouble, "rad/s", "20.0", 1e-3, 1e4, nullptr,
-     "Wheel speed limit; commands are scaled together to respect it"},
+    {"max_wheel_speed_rad_per_s", ParamType::kDouble, "rad/s", "33.333333333333336", 1e-3, 1e4,
+     nullptr, "Wheel speed limit; commands are scaled together to respect it"},
 };
 constexpr auto kParams = omniflow::join_params(kOwnParams, omniflow::kOmniGeometryParams);
 

@@ -9,7 +9,11 @@
 #include "omniflow/planar_geometry.hpp"
 
 namespace {
-std::string graph(const std::string& controller_params) {
+// The geometry is given, not left to the defaults, so that the expectations below hold however
+// config/robot.yaml's robot changes: r = 0.05 m, 20 rad/s (1.1547 m/s forward).
+std::string graph(
+    const std::string& controller_params,
+    const std::string& geometry = "wheel_radius_m: 0.05, max_wheel_speed_rad_per_s: 20.0") {
   return R"(
 scheduler: {base_rate_hz: 100, duration_s: 0.2}
 nodes:
@@ -22,7 +26,7 @@ nodes:
   - {name: planner, plugin: planner, trigger: goal, deadline_s: 0}
   - {name: controller, plugin: omni_controller, rate_hz: 100, deadline_s: 0,
      params: {)" +
-         controller_params + R"(}}
+         geometry + ", " + controller_params + R"(}}
 connections:
   - map.grid -> planner.grid
   - here.pose -> planner.pose
@@ -54,7 +58,7 @@ TEST_CASE("the controller turns its twist into eq. 6 wheel speeds and reports th
 TEST_CASE("a command beyond the wheel limit is scaled down as a whole") {
   // kp1 at the forward limit (1.1547 m/s), on a path 1.9 m long (far enough not to brake yet),
   // with the robot 0.04 rad off the path's heading (within beta: it drives on) and a stiff
-  // heading gain: the turn's share on top of the translation takes wheels 1 and 3 past 20 rad/s.
+  // heading gain: the turn's share on top of the translation takes wheels 1 and 2 past 20 rad/s.
   const std::string row = "....................";
   const auto outcome = omniflow::testing::run_graph(
       graph("speed_m_per_s: 1.1547, heading_gain_per_s: 50, max_acceleration_m_per_s2: 1000, "
@@ -81,7 +85,8 @@ TEST_CASE("a speed beyond what the wheels can give forward is refused, with the 
   CHECK_THAT(outcome.error, Catch::Contains("speed_m_per_s = 1.2 m/s is more than the wheels"));
   CHECK_THAT(outcome.error, Catch::Contains("at most 1.1547 m/s forward"));
   // The limit follows the wheels: twice their top speed, twice the limit.
-  CHECK(omniflow::testing::run_graph(graph("speed_m_per_s: 2.3, max_wheel_speed_rad_per_s: 40.0"))
+  CHECK(omniflow::testing::run_graph(
+            graph("speed_m_per_s: 2.3", "wheel_radius_m: 0.05, max_wheel_speed_rad_per_s: 40.0"))
             .error.empty());
 }
 

@@ -18,10 +18,10 @@ struct GroundPose {
 };
 
 struct RobotModelParameters {
-  double wheel_radius_m = 0.05;
+  double wheel_radius_m = 0.03;  ///< the paper's 60 mm wheel
   double center_to_wheel_m = 0.20;
   double first_wheel_angle_rad = OmniKinematics::kDefaultFirstWheelAngleRad;
-  double max_wheel_speed_rad_per_s = 20.0;
+  double max_wheel_speed_rad_per_s = 100.0 / 3.0;  ///< r phi'_max = 1 m/s
   double motor_time_constant_s = 0.03;
   double slip_stddev = 0.02;  ///< Relative; stationary std of each wheel's slip.
   double slip_correlation_time_s = 0.5;

@@ -11,10 +11,11 @@
 namespace omniflow {
 
 inline constexpr ParamDecl kOmniGeometryParams[] = {
-    {"wheel_radius_m", ParamType::kDouble, "m", "0.05", 1e-4, 10.0, nullptr, "r of eq. 6"},
+    {"wheel_radius_m", ParamType::kDouble, "m", "0.03", 1e-4, 10.0, nullptr,
+     "r of eq. 6 (the paper's 60 mm wheel)"},
     {"center_to_wheel_m", ParamType::kDouble, "m", "0.20", 1e-4, 10.0, nullptr, "L of eq. 6"},
-    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "1.0471975511965976", -10.0, 10.0, nullptr,
-     "alpha_1 of eq. 6"},
+    {"first_wheel_angle_rad", ParamType::kDouble, "rad", "-1.0471975511965976", -10.0, 10.0,
+     nullptr, "alpha_1 of eq. 6"},
 };
 
 /// A plugin's own declarations followed by the shared ones, as one list for OMNIFLOW_PLUGIN.

@@ -30,11 +30,12 @@ using WheelVector = std::array<double, 3>;
 /// i.e. phi' = J [v_x, v_z, omega]^T. The inverse J^-1 (forward kinematics, wheels to body)
 /// exists for any three distinct angles; for the 120-degree layout it is
 /// v_x = -(2r/3) sum sin(alpha_i) phi'_i, v_z = (2r/3) sum cos(alpha_i) phi'_i,
-/// omega = r/(3L) sum phi'_i. The default alpha_1 = pi/3 leaves the front (x_R) between wheels
-/// 1 and 3, where the camera looks out.
+/// omega = r/(3L) sum phi'_i. The default alpha_1 = -pi/3 numbers the wheels as the paper's
+/// eq. 6 (-60, 60, 180 degrees) and leaves the front (x_R) between wheels 1 and 2, where the
+/// camera looks out.
 class OmniKinematics final {
  public:
-  static constexpr double kDefaultFirstWheelAngleRad = std::numbers::pi / 3.0;
+  static constexpr double kDefaultFirstWheelAngleRad = -std::numbers::pi / 3.0;
 
   OmniKinematics(double wheel_radius_m, double center_to_wheel_m,
                  double first_wheel_angle_rad = kDefaultFirstWheelAngleRad)
