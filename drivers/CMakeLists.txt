@@ -35,3 +35,23 @@ if(OMNIFLOW_BUILD_TESTS)
   add_dependencies(test_camera_driver omniflow_v4l2_backend)
   catch_discover_tests(test_camera_driver TEST_PREFIX "camera driver: " EXTRA_ARGS --warn NoTests)
 endif()
+
+# CAN: frames, the in-process virtual bus and SocketCAN, and the drive protocols' codecs.
+add_library(omniflow_can_driver STATIC can/src/virtual_can_bus.cpp can/src/socket_can_bus.cpp
+            can/src/stm32_drive_protocol.cpp)
+target_include_directories(omniflow_can_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/can/include)
+target_link_libraries(omniflow_can_driver PUBLIC fmt::fmt PRIVATE omniflow_warnings)
+set_target_properties(omniflow_can_driver PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+if(OMNIFLOW_BUILD_TESTS)
+  add_executable(test_can_driver can/test_can_driver.cpp)
+  target_link_libraries(test_can_driver PRIVATE omniflow_can_driver omniflow_catch_main
+                        omniflow_warnings)
+  catch_discover_tests(test_can_driver TEST_PREFIX "can driver: " EXTRA_ARGS --warn NoTests)
+  # The host kernel has no CAN; User Mode Linux's has, and runs the [.vcan] tests on a real
+  # vcan0. Not in the sanitizer build: its shadow memory does not fit UML's 512 MB.
+  if(NOT OMNIFLOW_SANITIZE)
+    add_test(NAME "can driver: SocketCAN on a real vcan inside User Mode Linux"
+             COMMAND ${CMAKE_SOURCE_DIR}/scripts/in-uml-vcan $<TARGET_FILE:test_can_driver> [vcan])
+  endif()
+endif()

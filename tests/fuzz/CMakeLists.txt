@@ -20,6 +20,7 @@ omniflow_fuzz_target(fuzz_mcap omniflow_framework)
 omniflow_fuzz_target(fuzz_cdr omniflow_framework)
 omniflow_fuzz_target(fuzz_map_yaml omniflow_map_file)
 omniflow_fuzz_target(fuzz_movingai omniflow_grid_search)
+omniflow_fuzz_target(fuzz_can_frame omniflow_can_driver)
 
 add_executable(omniflow_fuzz_seeds make_seeds.cpp)
 target_link_libraries(omniflow_fuzz_seeds PRIVATE omniflow_framework omniflow_warnings)
