@@ -38,13 +38,13 @@ endif()
 
 # CAN: frames, the in-process virtual bus and SocketCAN, and the drive protocols' codecs.
 add_library(omniflow_can_driver STATIC can/src/virtual_can_bus.cpp can/src/socket_can_bus.cpp
-            can/src/stm32_drive_protocol.cpp)
+            can/src/stm32_drive_protocol.cpp can/src/cia402_protocol.cpp)
 target_include_directories(omniflow_can_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/can/include)
 target_link_libraries(omniflow_can_driver PUBLIC fmt::fmt PRIVATE omniflow_warnings)
 set_target_properties(omniflow_can_driver PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 if(OMNIFLOW_BUILD_TESTS)
-  add_executable(test_can_driver can/test_can_driver.cpp)
+  add_executable(test_can_driver can/test_can_driver.cpp can/test_cia402_protocol.cpp)
   target_link_libraries(test_can_driver PRIVATE omniflow_can_driver omniflow_catch_main
                         omniflow_warnings)
   catch_discover_tests(test_can_driver TEST_PREFIX "can driver: " EXTRA_ARGS --warn NoTests)
