@@ -53,5 +53,8 @@ if(OMNIFLOW_BUILD_TESTS)
   if(NOT OMNIFLOW_SANITIZE)
     add_test(NAME "can driver: SocketCAN on a real vcan inside User Mode Linux"
              COMMAND ${CMAKE_SOURCE_DIR}/scripts/in-uml-vcan $<TARGET_FILE:test_can_driver> [vcan])
+    add_test(NAME "can driver: candump sees the documented bytes, cansend's frames are handled"
+             COMMAND ${CMAKE_SOURCE_DIR}/scripts/in-uml-vcan
+                     ${CMAKE_CURRENT_SOURCE_DIR}/can/candump-check $<TARGET_FILE:test_can_driver>)
   endif()
 endif()

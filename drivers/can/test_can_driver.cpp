@@ -11,6 +11,7 @@
 #include <catch2/catch.hpp>
 
 #include "omniflow/drivers/can_bus.hpp"
+#include "omniflow/drivers/cia402_protocol.hpp"
 #include "omniflow/drivers/stm32_drive_protocol.hpp"
 
 namespace stm32 = omniflow::drivers::stm32;
@@ -287,4 +288,32 @@ TEST_CASE("on a CAN kernel, a missing or downed interface is refused by name", "
   CHECK_THAT(error, Catch::Contains("vcan1: the interface is down"));
   CHECK_FALSE(omniflow::drivers::SocketCanBus::open("can9", error));
   CHECK_THAT(error, Catch::Contains("can9: no such CAN interface"));
+}
+
+TEST_CASE("frames for can-utils: the documented bytes out, cansend's frames in", "[.candump]") {
+  // Run by drivers/can/candump-check inside User Mode Linux, with candump logging vcan0 and
+  // cansend injecting, a second after the start: 101#E80300002A (wheel 1 at 1 rad/s), 101#E803
+  // (too short) and 104#0000000000 (no such wheel).
+  auto bus = open_vcan0();
+  REQUIRE(bus->send(*stm32::encode(stm32::Setpoint{2, -1.5, 7})).ok);
+  namespace cia402 = omniflow::drivers::cia402;
+  REQUIRE(bus->send(*cia402::encode_rpdo1(3, {cia402::kEnableOperation, -1000})).ok);
+  REQUIRE(bus->send(*cia402::encode_heartbeat(3, cia402::NmtState::kOperational)).ok);
+  int valid = 0, malformed = 0;
+  double speed = 0.0;
+  const std::int64_t deadline = realtime_ns() + 5'000'000'000;
+  while (valid + malformed < 3 && realtime_ns() < deadline) {
+    const auto frame = bus->receive(100'000'000);
+    if (!frame) continue;
+    const auto result = stm32::decode(*frame);
+    if (result.message && std::holds_alternative<stm32::Setpoint>(*result.message)) {
+      ++valid;
+      speed = std::get<stm32::Setpoint>(*result.message).speed_rad_per_s;
+    } else {
+      ++malformed;
+    }
+  }
+  CHECK(valid == 1);
+  CHECK(speed == Approx(1.0));
+  CHECK(malformed == 2);
 }
