@@ -40,3 +40,8 @@ if(OMNIFLOW_BUILD_TESTS)
   add_test(NAME "planner: re-planning on the warehouse tour equals planning from scratch"
     COMMAND omniflow-bench-replan --resolutions 0.1,0.05 --scratch-every 3)
 endif()
+
+# CAN on a real interface: run it inside User Mode Linux with scripts/bench-can.
+add_executable(omniflow-bench-can can_bench.cpp)
+target_link_libraries(omniflow-bench-can PRIVATE omniflow_can_driver CLI11::CLI11 fmt::fmt omniflow_warnings)
+set_target_properties(omniflow-bench-can PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
