@@ -45,3 +45,33 @@ endif()
 add_executable(omniflow-bench-can can_bench.cpp)
 target_link_libraries(omniflow-bench-can PRIVATE omniflow_can_driver CLI11::CLI11 fmt::fmt omniflow_warnings)
 set_target_properties(omniflow-bench-can PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# The drives' watchdogs in the simulated graph (it needs the tests' wheel_command_source).
+if(OMNIFLOW_BUILD_TESTS)
+  add_executable(omniflow-bench-drive-watchdogs drive_watchdog_bench.cpp)
+  target_link_libraries(omniflow-bench-drive-watchdogs PRIVATE omniflow_framework
+    omniflow_drive_link omniflow_drive_board_model omniflow_can_port CLI11::CLI11 fmt::fmt
+    omniflow_warnings)
+  target_include_directories(omniflow-bench-drive-watchdogs PRIVATE
+    ${CMAKE_SOURCE_DIR}/plugins/omni_drive ${CMAKE_SOURCE_DIR}/plugins/drive_board_sim)
+  target_compile_definitions(omniflow-bench-drive-watchdogs PRIVATE
+    OMNIFLOW_FIXTURE_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/fixture_plugins")
+  set_target_properties(omniflow-bench-drive-watchdogs PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+  add_dependencies(omniflow-bench-drive-watchdogs omniflow_omni_drive omniflow_drive_board_sim
+    omniflow_wheel_command_source)
+
+  # From the graph to the wire on a real interface: run it inside UML with scripts/bench-can.
+  add_executable(omniflow-bench-drive-latency drive_latency_bench.cpp)
+  target_link_libraries(omniflow-bench-drive-latency PRIVATE omniflow_framework omniflow_can_driver
+    CLI11::CLI11 fmt::fmt Threads::Threads omniflow_warnings)
+  target_compile_definitions(omniflow-bench-drive-latency PRIVATE
+    OMNIFLOW_FIXTURE_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/fixture_plugins")
+  set_target_properties(omniflow-bench-drive-latency PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+  add_dependencies(omniflow-bench-drive-latency omniflow_omni_drive omniflow_drive_board_sim
+    omniflow_wheel_command_source)
+endif()
+if(OMNIFLOW_BUILD_TESTS)
+  # Logical time, so the figures do not depend on the machine: a test can hold them to the goal.
+  add_test(NAME "omni_drive: every watchdog zeroes the command within 2 periods (benchmark)"
+           COMMAND omniflow-bench-drive-watchdogs)
+endif()

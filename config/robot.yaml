@@ -29,3 +29,14 @@ pose_sensor:
   noise_m: 0.01
   noise_rad: 0.01
   rate_hz: 60.0
+# The wheel drives on CAN (plugins/omni_drive, docs/stm32-drive-protocol.md,
+# docs/cia402-drive-protocol.md): the paper's STM32 board, or three CiA 402 drives.
+drives:
+  protocol: stm32          # stm32 | cia402
+  encoder_counts_per_rev: 65536
+  first_node_id: 1         # CiA 402: wheels 1-3 are nodes 1-3
+  velocity_units_per_rad_per_s: 10430.378350470453  # CiA 402: counts/s, 65536 counts per turn
+  command_timeout_s: 0.05  # no fresh command from the controller (100 Hz): wheels to zero
+  feedback_timeout_s: 0.005  # five missed 1 kHz feedback frames: safe stop
+  heartbeat_timeout_s: 0.05  # five missed 10 ms status / heartbeat messages: safe stop
+  board_watchdog_timeout_s: 0.05  # the board's own: the host silent this long, motors stop

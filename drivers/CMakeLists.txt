@@ -42,6 +42,9 @@ add_library(omniflow_can_driver STATIC can/src/virtual_can_bus.cpp can/src/socke
 target_include_directories(omniflow_can_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/can/include)
 target_link_libraries(omniflow_can_driver PUBLIC fmt::fmt PRIVATE omniflow_warnings)
 set_target_properties(omniflow_can_driver PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# The CanFrames port as a virtual bus (drivers/can/include/omniflow/drivers/can_port.hpp).
+add_library(omniflow_can_port INTERFACE)
+target_link_libraries(omniflow_can_port INTERFACE omniflow_can_driver omniflow_plugin_api)
 
 if(OMNIFLOW_BUILD_TESTS)
   add_executable(test_can_driver can/test_can_driver.cpp can/test_cia402_protocol.cpp)

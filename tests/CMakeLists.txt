@@ -7,7 +7,7 @@ target_compile_definitions(omniflow_test_support PRIVATE
   OMNIFLOW_TEST_PLUGIN_DIR="${OMNIFLOW_TEST_PLUGIN_DIR}"
   OMNIFLOW_CLI="$<TARGET_FILE:omniflow>")
 add_dependencies(omniflow_test_support
-  omniflow omniflow_counter_source omniflow_scalar_probe omniflow_image_probe omniflow_grid_source omniflow_pose_source
+  omniflow omniflow_counter_source omniflow_scalar_probe omniflow_image_probe omniflow_grid_source omniflow_pose_source omniflow_wheel_command_source
   omniflow_signal_generator omniflow_low_pass_filter omniflow_synthetic_camera omniflow_image_statistics)
 
 function(omniflow_framework_test name)
@@ -45,6 +45,12 @@ target_compile_definitions(test_warehouse_sim PRIVATE
   $<$<BOOL:${OMNIFLOW_SANITIZE}>:OMNIFLOW_SANITIZE_BUILD>)
 add_dependencies(test_warehouse_sim omniflow_map_server omniflow_mission omniflow_planner
   omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter)
+omniflow_framework_test(test_warehouse_sim_can)
+target_compile_definitions(test_warehouse_sim_can PRIVATE
+  $<$<BOOL:${OMNIFLOW_SANITIZE}>:OMNIFLOW_SANITIZE_BUILD>)
+add_dependencies(test_warehouse_sim_can omniflow_map_server omniflow_mission omniflow_planner
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_omni_drive
+  omniflow_drive_board_sim)
 add_dependencies(test_plugin_loading
   omniflow_broken_bad_abi omniflow_broken_no_entry omniflow_broken_unresolved_symbol
   omniflow_broken_missing_dependency omniflow_broken_bad_port_type omniflow_broken_twin_a
@@ -58,7 +64,8 @@ if(NOT OMNIFLOW_SANITIZE)
   target_link_libraries(test_no_allocation PRIVATE omniflow_test_support Catch2::Catch2 omniflow_warnings)
   target_compile_definitions(test_no_allocation PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(test_no_allocation omniflow_map_server omniflow_mission omniflow_planner omniflow_camera_sim
-    omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_direct_vo)
+    omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_direct_vo
+    omniflow_omni_drive omniflow_drive_board_sim)
   catch_discover_tests(test_no_allocation TEST_PREFIX "test_no_allocation: " EXTRA_ARGS --warn NoTests)
 endif()
 

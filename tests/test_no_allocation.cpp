@@ -117,6 +117,18 @@ TEST_CASE("the navigation loop allocates nothing while the robot drives a plan")
   }
 }
 
+TEST_CASE("the drives on the virtual CAN bus allocate nothing while the robot drives") {
+  // omni_drive and drive_board_sim in the loop of warehouse_sim_can.yaml, for both protocols.
+  for (const std::string protocol : {"stm32", "cia402"}) {
+    INFO(protocol);
+    std::string errors;
+    auto graph = omniflow::testing::resolve_file(
+        std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim_can.yaml", errors,
+        {"drive.protocol=" + protocol, "board.protocol=" + protocol, "mission.report_png=''"});
+    CHECK(count_allocations(std::move(graph), errors, 1000) == 0);
+  }
+}
+
 TEST_CASE("recording allocates nothing on the scheduler thread") {
   // The writer thread is left out (drained after the count), so what is measured is exactly
   // the real-time side: serialising every message of every channel into the ring.

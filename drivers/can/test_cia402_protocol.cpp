@@ -1,6 +1,8 @@
 // CiA 402 in profile velocity mode: the statusword's states, the controlword sequence that
 // enables a drive (against a drive state machine written from the profile's transition table),
 // the CANopen frames on the wire, and malformed frames.
+#include <array>
+
 #include <catch2/catch.hpp>
 
 #include "omniflow/drivers/cia402_protocol.hpp"
@@ -221,10 +223,45 @@ TEST_CASE("CANopen frames decode back, and malformed ones are named") {
   REQUIRE(abort.value);
   CHECK_FALSE(abort.value->acknowledged);
   CHECK(abort.value->abort_code == 0x06090011);  // sub-index does not exist
+  // An expedited upload of four bytes (0x43) and of two (0x4B, the upper two ignored).
   answer.data[0] = 0x43;
+  const auto four = cia402::decode_sdo_response(answer, 3);
+  REQUIRE(four.value);
+  CHECK(four.value->uploaded);
+  CHECK(four.value->value == 0x06090011);
+  answer.data[0] = 0x4B;
+  CHECK(cia402::decode_sdo_response(answer, 3).value->value == 0x0011);
+  // A segmented transfer's answer is not in this subset.
+  answer.data[0] = 0x41;
   CHECK(cia402::decode_sdo_response(answer, 3).error == cia402::DecodeError::kOutOfRange);
   for (const auto e : {cia402::DecodeError::kWrongId, cia402::DecodeError::kWrongLength,
                        cia402::DecodeError::kBadNodeId, cia402::DecodeError::kOutOfRange}) {
     CHECK(cia402::to_string(e) != "?");
   }
+}
+
+TEST_CASE("the error code of a fault whose EMCY was lost is read with an SDO upload of 0x603F") {
+  const auto request = cia402::encode_sdo_upload_request(2, cia402::kErrorCode);
+  REQUIRE(request);
+  CHECK(request->id == 0x602);
+  CHECK(request->length == 8);
+  const std::array<std::uint8_t, 8> expected{0x40, 0x3F, 0x60, 0x00, 0, 0, 0, 0};
+  CHECK(request->data == expected);
+  cia402::SdoAnswer upload;
+  upload.uploaded = true;
+  upload.index = cia402::kErrorCode;
+  upload.value = 0x8130;  // heartbeat error
+  const auto response = cia402::encode_sdo_response(2, upload);
+  REQUIRE(response);
+  CHECK(response->id == 0x582);
+  const std::array<std::uint8_t, 8> bytes{0x4B, 0x3F, 0x60, 0x00, 0x30, 0x81, 0, 0};
+  CHECK(response->data == bytes);
+  const auto decoded = cia402::decode_sdo_response(*response, 2);
+  REQUIRE(decoded.value);
+  CHECK(decoded.value->uploaded);
+  CHECK(decoded.value->index == cia402::kErrorCode);
+  CHECK(decoded.value->value == 0x8130);
+  upload.value = 0x10000;  // does not fit the two bytes
+  CHECK_FALSE(cia402::encode_sdo_response(2, upload));
+  CHECK_FALSE(cia402::encode_sdo_upload_request(0, cia402::kErrorCode));
 }

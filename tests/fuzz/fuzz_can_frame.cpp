@@ -32,7 +32,21 @@ void check_cia402(const omniflow::drivers::CanFrame& frame) {
     const auto again = cia402::encode_emergency(node, *emergency.value);  // without the
     if (!again || std::memcmp(again->data.data(), frame.data.data(), 3) != 0) __builtin_trap();
   }  // manufacturer bytes, which the codec does not keep
-  (void)cia402::decode_sdo_response(frame, node);
+  // An SDO answer's meaning survives a re-encoding (uploads as two bytes when they fit).
+  if (const auto sdo = cia402::decode_sdo_response(frame, node); sdo.value) {
+    if (const auto again = cia402::encode_sdo_response(node, *sdo.value)) {
+      const auto back = cia402::decode_sdo_response(*again, node);
+      if (!back.value || back.value->index != sdo.value->index ||
+          back.value->acknowledged != sdo.value->acknowledged ||
+          back.value->uploaded != sdo.value->uploaded ||
+          (sdo.value->uploaded && back.value->value != sdo.value->value) ||
+          (!sdo.value->acknowledged && !sdo.value->uploaded &&
+           back.value->abort_code != sdo.value->abort_code))
+        __builtin_trap();
+    } else if (!(sdo.value->uploaded && sdo.value->value > 0xFFFF)) {
+      __builtin_trap();  // only a value wider than two bytes may not re-encode
+    }
+  }
   (void)cia402::to_string(
       cia402::state_of(static_cast<std::uint16_t>(frame.data[0] | (frame.data[1] << 8))));
 }

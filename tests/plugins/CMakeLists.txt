@@ -5,7 +5,7 @@ set(FIXTURE_DIR ${CMAKE_BINARY_DIR}/tests/fixture_plugins)
 set(BROKEN_DIR ${CMAKE_BINARY_DIR}/tests/broken_plugins)
 set(BROKEN_PLUGIN_DIR ${BROKEN_DIR} PARENT_SCOPE)
 
-foreach(fixture counter_source scalar_probe image_probe grid_source pose_source)
+foreach(fixture counter_source scalar_probe image_probe grid_source pose_source wheel_command_source)
   omniflow_add_plugin(${fixture} SOURCES ${fixture}.cpp OUTPUT_DIRECTORY ${FIXTURE_DIR})
 endforeach()
 

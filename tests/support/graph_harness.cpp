@@ -81,6 +81,8 @@ class Capture final : public MessageObserver {
     keep(channel, message, outcome_.vo_status);
     keep(channel, message, outcome_.grids);
     keep(channel, message, outcome_.point_sets);
+    keep(channel, message, outcome_.can_frames);
+    keep(channel, message, outcome_.drive_status);
     if (graph_.channels[static_cast<std::size_t>(channel)].type->name == Scalar::kTypeName) {
       const auto& scalar = *static_cast<const Scalar*>(message);
       outcome_.scalars[graph_.channel_name(channel)].push_back(

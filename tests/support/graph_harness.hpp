@@ -45,6 +45,8 @@ struct RunOutcome {
   std::map<std::string, std::vector<VisualOdometryStatus>> vo_status;
   std::map<std::string, std::vector<OccupancyGrid>> grids;  ///< Every one kept: keep runs short.
   std::map<std::string, std::vector<PointSet>> point_sets;
+  std::map<std::string, std::vector<CanFrames>> can_frames;
+  std::map<std::string, std::vector<DriveStatus>> drive_status;
   std::map<std::string, std::uint64_t> digests;  ///< By "node.port".
   std::uint64_t combined_digest = 0;
   std::unique_ptr<Scheduler> scheduler;  ///< Kept for statistics; already stopped.

@@ -1,5 +1,7 @@
 #include "omniflow/drivers/cia402_protocol.hpp"
 
+#include "omniflow/drivers/can_payload.hpp"
+
 namespace omniflow::drivers::cia402 {
 
 namespace {
@@ -8,31 +10,9 @@ bool valid_node(std::uint8_t node_id) {
   return node_id >= 1 && node_id <= 127;
 }
 
-CanFrame frame_of(std::uint32_t id, std::uint8_t length) {
-  CanFrame frame;
-  frame.id = id;
-  frame.length = length;
-  return frame;
-}
-
-void put_u16(CanFrame& frame, int at, std::uint16_t value) {
-  frame.data[static_cast<std::size_t>(at)] = static_cast<std::uint8_t>(value);
-  frame.data[static_cast<std::size_t>(at + 1)] = static_cast<std::uint8_t>(value >> 8);
-}
-void put_u32(CanFrame& frame, int at, std::uint32_t value) {
-  for (int i = 0; i < 4; ++i)
-    frame.data[static_cast<std::size_t>(at + i)] = static_cast<std::uint8_t>(value >> (8 * i));
-}
-std::uint16_t get_u16(const CanFrame& frame, int at) {
-  return static_cast<std::uint16_t>(frame.data[static_cast<std::size_t>(at)] |
-                                    (frame.data[static_cast<std::size_t>(at + 1)] << 8));
-}
-std::uint32_t get_u32(const CanFrame& frame, int at) {
-  std::uint32_t value = 0;
-  for (int i = 0; i < 4; ++i)
-    value |= static_cast<std::uint32_t>(frame.data[static_cast<std::size_t>(at + i)]) << (8 * i);
-  return value;
-}
+using payload::frame_of;
+using payload::get;
+using payload::put;
 
 template <class T>
 Decoded<T> fail(DecodeError error) {
@@ -53,8 +33,8 @@ std::optional<CanFrame> encode_word_and_velocity(std::uint32_t base, std::uint8_
                                                  std::uint16_t word, std::int32_t velocity) {
   if (!valid_node(node_id)) return std::nullopt;
   CanFrame frame = frame_of(base + node_id, 6);
-  put_u16(frame, 0, word);
-  put_u32(frame, 2, static_cast<std::uint32_t>(velocity));
+  put<std::uint16_t>(frame, 0, word);
+  put<std::uint32_t>(frame, 2, static_cast<std::uint32_t>(velocity));
   return frame;
 }
 
@@ -62,7 +42,8 @@ template <class T>
 Decoded<T> decode_word_and_velocity(const CanFrame& frame, std::uint32_t base,
                                     std::uint8_t node_id) {
   if (const auto error = check<T>(frame, base, node_id, 6)) return fail<T>(*error);
-  return {T{get_u16(frame, 0), static_cast<std::int32_t>(get_u32(frame, 2))}, {}};
+  return {T{get<std::uint16_t>(frame, 0), static_cast<std::int32_t>(get<std::uint32_t>(frame, 2))},
+          {}};
 }
 
 }  // namespace
@@ -175,7 +156,7 @@ std::optional<CanFrame> encode_tpdo1(std::uint8_t node_id, const VelocityFeedbac
 std::optional<CanFrame> encode_emergency(std::uint8_t node_id, const Emergency& emergency) {
   if (!valid_node(node_id)) return std::nullopt;
   CanFrame frame = frame_of(kEmergencyBase + node_id, 8);
-  put_u16(frame, 0, emergency.error_code);
+  put<std::uint16_t>(frame, 0, emergency.error_code);
   frame.data[2] = emergency.error_register;
   return frame;
 }
@@ -184,9 +165,34 @@ std::optional<CanFrame> encode_set_profile_velocity_mode(std::uint8_t node_id) {
   if (!valid_node(node_id)) return std::nullopt;
   CanFrame frame = frame_of(kSdoRequestBase + node_id, 8);
   frame.data[0] = 0x2F;  // expedited download, size indicated, 1 byte
-  put_u16(frame, 1, kModesOfOperation);
+  put<std::uint16_t>(frame, 1, kModesOfOperation);
   frame.data[3] = 0;  // sub-index
   frame.data[4] = static_cast<std::uint8_t>(kProfileVelocityMode);
+  return frame;
+}
+
+std::optional<CanFrame> encode_sdo_upload_request(std::uint8_t node_id, std::uint16_t index) {
+  if (!valid_node(node_id)) return std::nullopt;
+  CanFrame frame = frame_of(kSdoRequestBase + node_id, 8);
+  frame.data[0] = 0x40;  // initiate upload
+  put<std::uint16_t>(frame, 1, index);
+  return frame;
+}
+
+std::optional<CanFrame> encode_sdo_response(std::uint8_t node_id, const SdoAnswer& answer) {
+  if (!valid_node(node_id)) return std::nullopt;
+  CanFrame frame = frame_of(kSdoResponseBase + node_id, 8);
+  put<std::uint16_t>(frame, 1, answer.index);
+  if (answer.acknowledged) {
+    frame.data[0] = 0x60;
+  } else if (answer.uploaded) {
+    if (answer.value > 0xFFFF) return std::nullopt;
+    frame.data[0] = 0x4B;  // expedited upload, size indicated, 2 bytes
+    put<std::uint16_t>(frame, 4, static_cast<std::uint16_t>(answer.value));
+  } else {
+    frame.data[0] = 0x80;
+    put<std::uint32_t>(frame, 4, answer.abort_code);
+  }
   return frame;
 }
 
@@ -215,18 +221,24 @@ Decoded<VelocityFeedback> decode_tpdo1(const CanFrame& frame, std::uint8_t node_
 Decoded<Emergency> decode_emergency(const CanFrame& frame, std::uint8_t node_id) {
   if (const auto error = check<Emergency>(frame, kEmergencyBase, node_id, 8))
     return fail<Emergency>(*error);
-  return {Emergency{get_u16(frame, 0), frame.data[2]}, {}};
+  return {Emergency{get<std::uint16_t>(frame, 0), frame.data[2]}, {}};
 }
 
 Decoded<SdoAnswer> decode_sdo_response(const CanFrame& frame, std::uint8_t node_id) {
   if (const auto error = check<SdoAnswer>(frame, kSdoResponseBase, node_id, 8))
     return fail<SdoAnswer>(*error);
   SdoAnswer answer;
-  answer.index = get_u16(frame, 1);
-  if (frame.data[0] == 0x60) {
+  answer.index = get<std::uint16_t>(frame, 1);
+  const std::uint8_t command = frame.data[0];
+  if (command == 0x60) {
     answer.acknowledged = true;
-  } else if (frame.data[0] == 0x80) {
-    answer.abort_code = get_u32(frame, 4);
+  } else if ((command & 0xF3U) == 0x43U) {
+    // Expedited upload with size: bits 2-3 say how many of the four data bytes are unused.
+    const int unused = (command >> 2) & 0x3;
+    answer.uploaded = true;
+    answer.value = get<std::uint32_t>(frame, 4) & (0xFFFFFFFFU >> (8 * unused));
+  } else if (command == 0x80) {
+    answer.abort_code = get<std::uint32_t>(frame, 4);
   } else {
     return fail<SdoAnswer>(DecodeError::kOutOfRange);
   }

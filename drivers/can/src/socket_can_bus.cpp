@@ -122,14 +122,7 @@ std::optional<CanFrame> SocketCanBus::receive(std::int64_t timeout_ns) {
     if ((raw.can_id & CAN_ERR_FLAG) != 0) {
       std::array<std::uint8_t, 8> data{};
       std::memcpy(data.data(), raw.data, 8);
-      const CanBusErrors seen = decode_error_frame(raw.can_id, data);
-      errors_.bus_off |= seen.bus_off;
-      errors_.error_passive |= seen.error_passive;
-      errors_.error_warning |= seen.error_warning;
-      errors_.controller_restarted |= seen.controller_restarted;
-      errors_.lost_arbitration |= seen.lost_arbitration;
-      errors_.no_acknowledgement |= seen.no_acknowledgement;
-      errors_.protocol_violation |= seen.protocol_violation;
+      errors_ |= decode_error_frame(raw.can_id, data);
       continue;
     }
     CanFrame frame;
@@ -168,6 +161,15 @@ CanBusErrors SocketCanBus::take_errors() {
   return errors;
 }
 
+CanResult SocketCanBus::set_receive_buffer_bytes(int bytes) {
+  if (::setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &bytes, sizeof(bytes)) == 0 ||
+      ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &bytes, sizeof(bytes)) == 0) {
+    return CanResult::success();
+  }
+  return CanResult::failure(fmt::format("{}: cannot set the receive buffer to {} bytes: {}",
+                                        interface_, bytes, why(errno)));
+}
+
 CanBusErrors decode_error_frame(std::uint32_t can_id, const std::array<std::uint8_t, 8>& data) {
   CanBusErrors errors;
   errors.bus_off = (can_id & CAN_ERR_BUSOFF) != 0;
@@ -180,6 +182,22 @@ CanBusErrors decode_error_frame(std::uint32_t can_id, const std::array<std::uint
     errors.error_warning = (data[1] & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) != 0;
   }
   return errors;
+}
+
+CanFrame encode_error_frame(const CanBusErrors& errors) {
+  CanFrame frame;
+  frame.length = CAN_ERR_DLC;
+  if (errors.bus_off) frame.id |= CAN_ERR_BUSOFF;
+  if (errors.controller_restarted) frame.id |= CAN_ERR_RESTARTED;
+  if (errors.lost_arbitration) frame.id |= CAN_ERR_LOSTARB;
+  if (errors.no_acknowledgement) frame.id |= CAN_ERR_ACK;
+  if (errors.protocol_violation) frame.id |= CAN_ERR_PROT;
+  if (errors.error_passive || errors.error_warning) {
+    frame.id |= CAN_ERR_CRTL;
+    if (errors.error_passive) frame.data[1] |= CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE;
+    if (errors.error_warning) frame.data[1] |= CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING;
+  }
+  return frame;
 }
 
 }  // namespace omniflow::drivers

@@ -1,5 +1,7 @@
 #include "omniflow/drivers/stm32_drive_protocol.hpp"
 
+#include "omniflow/drivers/can_payload.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -7,35 +9,9 @@ namespace omniflow::drivers::stm32 {
 
 namespace {
 
-// Little-endian, as the STM32 stores them.
-void put_i32(CanFrame& frame, int at, std::int32_t value) {
-  const auto bits = static_cast<std::uint32_t>(value);
-  for (int i = 0; i < 4; ++i)
-    frame.data[static_cast<std::size_t>(at + i)] = static_cast<std::uint8_t>(bits >> (8 * i));
-}
-void put_i16(CanFrame& frame, int at, std::int16_t value) {
-  const auto bits = static_cast<std::uint16_t>(value);
-  frame.data[static_cast<std::size_t>(at)] = static_cast<std::uint8_t>(bits);
-  frame.data[static_cast<std::size_t>(at + 1)] = static_cast<std::uint8_t>(bits >> 8);
-}
-std::int32_t get_i32(const CanFrame& frame, int at) {
-  std::uint32_t bits = 0;
-  for (int i = 0; i < 4; ++i)
-    bits |= static_cast<std::uint32_t>(frame.data[static_cast<std::size_t>(at + i)]) << (8 * i);
-  return static_cast<std::int32_t>(bits);
-}
-std::int16_t get_i16(const CanFrame& frame, int at) {
-  const auto bits = static_cast<std::uint16_t>(frame.data[static_cast<std::size_t>(at)] |
-                                               (frame.data[static_cast<std::size_t>(at + 1)] << 8));
-  return static_cast<std::int16_t>(bits);
-}
-
-CanFrame frame_of(std::uint32_t id, std::uint8_t length) {
-  CanFrame frame;
-  frame.id = id;
-  frame.length = length;
-  return frame;
-}
+using payload::frame_of;
+using payload::get;
+using payload::put;
 
 bool valid_wheel(int wheel) {
   return wheel >= 1 && wheel <= kWheels;
@@ -79,8 +55,9 @@ std::optional<CanFrame> encode(const Message& message) {
         return std::nullopt;
       }
       CanFrame frame = frame_of(kSetpointBaseId + static_cast<std::uint32_t>(m.wheel), 5);
-      put_i32(frame, 0,
-              static_cast<std::int32_t>(std::lround(m.speed_rad_per_s / kSetpointRadPerSPerUnit)));
+      put<std::int32_t>(
+          frame, 0,
+          static_cast<std::int32_t>(std::lround(m.speed_rad_per_s / kSetpointRadPerSPerUnit)));
       frame.data[4] = m.counter;
       return frame;
     }
@@ -94,8 +71,8 @@ std::optional<CanFrame> encode(const Message& message) {
         return std::nullopt;
       }
       CanFrame frame = frame_of(kFeedbackBaseId + static_cast<std::uint32_t>(m.wheel), 7);
-      put_i32(frame, 0, m.position_counts);
-      put_i16(frame, 4, static_cast<std::int16_t>(units));
+      put<std::int32_t>(frame, 0, m.position_counts);
+      put<std::int16_t>(frame, 4, static_cast<std::int16_t>(units));
       frame.data[6] = m.counter;
       return frame;
     }
@@ -149,7 +126,7 @@ Decoded decode(const CanFrame& frame) {
     if (frame.length != 5) return fail(DecodeError::kWrongLength);
     Setpoint setpoint;
     setpoint.wheel = static_cast<int>(id - kSetpointBaseId);
-    setpoint.speed_rad_per_s = get_i32(frame, 0) * kSetpointRadPerSPerUnit;
+    setpoint.speed_rad_per_s = get<std::int32_t>(frame, 0) * kSetpointRadPerSPerUnit;
     if (std::abs(setpoint.speed_rad_per_s) > kMaxSetpointRadPerS)
       return fail(DecodeError::kOutOfRange);
     setpoint.counter = frame.data[4];
@@ -159,8 +136,8 @@ Decoded decode(const CanFrame& frame) {
     if (frame.length != 7) return fail(DecodeError::kWrongLength);
     Feedback feedback;
     feedback.wheel = static_cast<int>(id - kFeedbackBaseId);
-    feedback.position_counts = get_i32(frame, 0);
-    feedback.speed_rad_per_s = get_i16(frame, 4) * kFeedbackSpeedRadPerSPerUnit;
+    feedback.position_counts = get<std::int32_t>(frame, 0);
+    feedback.speed_rad_per_s = get<std::int16_t>(frame, 4) * kFeedbackSpeedRadPerSPerUnit;
     feedback.counter = frame.data[6];
     return {feedback, {}};
   }

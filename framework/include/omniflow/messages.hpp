@@ -409,6 +409,88 @@ struct NodeHealth {
   }
 };
 
+/// One classic CAN frame as it crossed a bus (drivers/can's CanFrame, in a port's terms).
+/// flags: kExtended for a 29-bit id; kError for an error frame, whose id and data carry the
+/// controller's error classes as SocketCAN reports them (linux/can/error.h).
+struct CanFrameRecord {
+  static constexpr std::string_view kIdlName = "CanFrameRecord";
+  static constexpr std::uint8_t kExtended = 1U << 0U;
+  static constexpr std::uint8_t kError = 1U << 1U;
+  std::int64_t timestamp_ns = 0;  ///< When it reached the bus (logical time in simulation).
+  std::uint32_t id = 0;
+  std::uint8_t flags = 0;
+  std::uint8_t length = 0;  ///< Data bytes used, 0-8.
+  std::array<std::uint8_t, 8> data{};
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("timestamp_ns", timestamp_ns);
+    v("id", id);
+    v("flags", flags);
+    v("length", length);
+    v("data", data);
+  }
+};
+
+/// The CAN frames one node put on a bus in one tick, in send order. A port connection of this
+/// type is the virtual CAN bus of a simulated graph, so that the bus is recorded and replayed
+/// like every other stream.
+struct CanFrames {
+  static constexpr std::string_view kTypeName = "omniflow.CanFrames";
+  Header header;
+  std::vector<CanFrameRecord> frames;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("frames", frames);
+  }
+};
+
+/// What a drive node (omni_drive) knows of its drives. kSafeStop: a watchdog or a fault holds
+/// every wheel at zero until all is well again for the recovery time.
+enum class DriveLinkState : std::uint8_t { kStarting = 0, kOperational = 1, kSafeStop = 2 };
+
+/// Why a drive node holds its wheels at zero: the bits of DriveStatus::fault_flags.
+enum DriveFault : std::uint32_t {
+  kDriveFaultCommandTimeout = 1U << 0U,    ///< no fresh wheel command from the graph
+  kDriveFaultFeedbackTimeout = 1U << 1U,   ///< a wheel's feedback is too old
+  kDriveFaultHeartbeatTimeout = 1U << 2U,  ///< the board's status or a drive's heartbeat is too old
+  kDriveFaultBusOff = 1U << 3U,
+  kDriveFaultErrorPassive = 1U << 4U,
+  kDriveFaultDriveReported = 1U << 5U,  ///< the drive says it is in fault (status, EMCY)
+  kDriveFaultSendFailed = 1U << 6U,     ///< the bus refused a frame
+};
+
+/// Health of the link to the drives, from the host's side.
+struct DriveStatus {
+  static constexpr std::string_view kTypeName = "omniflow.DriveStatus";
+  Header header;
+  DriveLinkState state = DriveLinkState::kStarting;
+  std::uint32_t fault_flags = 0;               ///< DriveFault bits active now
+  std::uint32_t fault_flags_seen = 0;          ///< every DriveFault bit seen since start
+  std::array<std::uint8_t, 3> wheel_faults{};  ///< the drives' own fault bits, wheels 1-3
+  std::uint64_t frames_sent = 0;
+  std::uint64_t frames_received = 0;
+  std::uint64_t frames_malformed = 0;  ///< counted and ignored, never applied
+  std::uint64_t safe_stops = 0;
+  std::uint64_t recoveries = 0;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("state", state);
+    v("fault_flags", fault_flags);
+    v("fault_flags_seen", fault_flags_seen);
+    v("wheel_faults", wheel_faults);
+    v("frames_sent", frames_sent);
+    v("frames_received", frames_received);
+    v("frames_malformed", frames_malformed);
+    v("safe_stops", safe_stops);
+    v("recoveries", recoveries);
+  }
+};
+
 template <class... Types>
 struct TypeList {};
 
@@ -416,6 +498,7 @@ struct TypeList {};
 /// by walking this list, so a new message type is added here and nowhere else.
 using MessageTypes =
     TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds, WheelCommand, PointSet,
-             OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth, VisualOdometryStatus>;
+             OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth, VisualOdometryStatus,
+             CanFrames, DriveStatus>;
 
 }  // namespace omniflow

@@ -105,6 +105,9 @@ class Scheduler final {
   /// Realtime mode: how long each instant took on the control loop, from wake-up to sleep
   /// (synchronous nodes' ticks, commits, releases and hand-offs to workers).
   const DurationHistogram& instant_duration() const { return instant_duration_; }
+  /// Realtime mode, after run() began: the CLOCK_MONOTONIC time in ns of logical time 0, so
+  /// that a release's wall time is this + its logical time (latency measurements use it).
+  std::int64_t realtime_origin_ns() const { return realtime_origin_ns_; }
   /// Realtime mode: instants that started after their time had already passed (catch-up).
   std::uint64_t late_instants() const { return late_instants_.load(std::memory_order_relaxed); }
   /// Set-up problems worth saying loudly (no SCHED_FIFO, no mlockall).

@@ -23,6 +23,13 @@ struct CanFrame final {
   friend bool operator==(const CanFrame&, const CanFrame&) = default;
 };
 
+/// Where a protocol's encoder puts the frames of one cycle. Implementations do not allocate.
+class CanFrameSink {
+ public:
+  virtual ~CanFrameSink() = default;
+  virtual void send(const CanFrame& frame) = 0;
+};
+
 /// A receive filter as SocketCAN applies it: a frame passes when (frame.id & mask) == (id &
 /// mask). No filters: everything passes.
 struct CanFilter final {
@@ -39,6 +46,18 @@ struct CanBusErrors final {
   bool lost_arbitration = false;
   bool no_acknowledgement = false;
   bool protocol_violation = false;
+
+  /// What either report says.
+  CanBusErrors& operator|=(const CanBusErrors& other) {
+    bus_off |= other.bus_off;
+    error_passive |= other.error_passive;
+    error_warning |= other.error_warning;
+    controller_restarted |= other.controller_restarted;
+    lost_arbitration |= other.lost_arbitration;
+    no_acknowledgement |= other.no_acknowledgement;
+    protocol_violation |= other.protocol_violation;
+    return *this;
+  }
 };
 
 /// Outcome of an operation on a bus: ok, or why not, in words that name the interface.
@@ -130,6 +149,9 @@ class SocketCanBus final : public CanBus {
   CanResult set_filters(const std::vector<CanFilter>& filters) override;
   CanBusErrors take_errors() override;
   std::string name() const override { return interface_; }
+  /// Room for this many bytes of received frames in the kernel (about 1 KiB a frame), for a
+  /// reader that may be descheduled for a while: SO_RCVBUFFORCE as root, else SO_RCVBUF.
+  CanResult set_receive_buffer_bytes(int bytes);
 
  private:
   SocketCanBus(int fd, std::string interface) : fd_(fd), interface_(std::move(interface)) {}
@@ -140,5 +162,8 @@ class SocketCanBus final : public CanBus {
 
 /// Decodes a SocketCAN error frame's class bits and data bytes (linux/can/error.h).
 CanBusErrors decode_error_frame(std::uint32_t can_id, const std::array<std::uint8_t, 8>& data);
+/// The error frame's class bits (returned in `id`, without CAN_ERR_FLAG) and data bytes that
+/// SocketCAN would report for `errors`: what a simulated controller injects.
+CanFrame encode_error_frame(const CanBusErrors& errors);
 
 }  // namespace omniflow::drivers

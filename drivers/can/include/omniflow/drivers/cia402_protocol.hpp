@@ -23,6 +23,7 @@ inline constexpr std::uint32_t kSdoRequestBase = 0x600;
 inline constexpr std::uint32_t kHeartbeatBase = 0x700;
 
 // Object dictionary entries used (index, sub-index 0).
+inline constexpr std::uint16_t kErrorCode = 0x603F;  ///< the last fault's EMCY code (u16)
 inline constexpr std::uint16_t kControlword = 0x6040;
 inline constexpr std::uint16_t kStatusword = 0x6041;
 inline constexpr std::uint16_t kModesOfOperation = 0x6060;
@@ -115,13 +116,21 @@ Decoded<NmtState> decode_heartbeat(const CanFrame& frame, std::uint8_t node_id);
 Decoded<VelocityCommand> decode_rpdo1(const CanFrame& frame, std::uint8_t node_id);
 Decoded<VelocityFeedback> decode_tpdo1(const CanFrame& frame, std::uint8_t node_id);
 Decoded<Emergency> decode_emergency(const CanFrame& frame, std::uint8_t node_id);
-/// The drive's answer to an SDO request: true for a download acknowledged (0x60 for
-/// `index`), false for an abort (0x80), with the abort code.
+/// The drive's answer to an SDO request: a download acknowledged (0x60 for `index`), an
+/// expedited upload (0x43-0x4F: `value`, 1-4 bytes), or an abort (0x80, with its code).
 struct SdoAnswer final {
-  bool acknowledged = false;
+  bool acknowledged = false;  ///< download acknowledged
+  bool uploaded = false;      ///< upload answered with `value`
   std::uint16_t index = 0;
+  std::uint32_t value = 0;
   std::uint32_t abort_code = 0;
 };
+/// The expedited SDO upload request for (index, sub-index 0), e.g. kErrorCode after a fault
+/// whose EMCY the host missed.
+std::optional<CanFrame> encode_sdo_upload_request(std::uint8_t node_id, std::uint16_t index);
+/// A drive's answer (the server side, for simulated drives): acknowledged download, upload of
+/// a u16 value, or abort.
+std::optional<CanFrame> encode_sdo_response(std::uint8_t node_id, const SdoAnswer& answer);
 Decoded<SdoAnswer> decode_sdo_response(const CanFrame& frame, std::uint8_t node_id);
 
 }  // namespace omniflow::drivers::cia402
