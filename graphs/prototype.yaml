@@ -133,4 +133,5 @@ connections:
   - vo.robot_pose -> filter.pose
   - vo.keyframe_points -> mapper.points
   - filter.estimate -> mission.estimate
+  - drive.status -> mission.drive_status
   - {from: controller.status, to: mission.status, delay: true}

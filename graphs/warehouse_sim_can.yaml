@@ -139,4 +139,5 @@ connections:
   - robot.true_pose -> mission.true_pose
   - robot.collisions -> mission.collisions
   - filter.estimate -> mission.estimate
+  - drive.status -> mission.drive_status
   - {from: controller.status, to: mission.status, delay: true}

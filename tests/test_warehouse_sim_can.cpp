@@ -79,12 +79,17 @@ TEST_CASE("a board that dies stops the robot within the watchdog time, and the r
   CHECK(status.state == omniflow::DriveLinkState::kSafeStop);
   CHECK((status.fault_flags & omniflow::kDriveFaultFeedbackTimeout) != 0);
   CHECK(outcome.reason == omniflow::StopReason::kCompleted);  // the mission never finished
-  // The goal times out (300 s): a failed run.
+  // The mission gives each goal up after 5 s of safe stop: a failed run, that says why.
   std::string out;
-  CHECK(run_cli(fmt::format("run -q {} --set board.die_at_s=10 --set scheduler.duration_s=320 "
+  CHECK(run_cli(fmt::format("run -q {} --set board.die_at_s=8 --set scheduler.duration_s=60 "
                             "--set mission.report_png=\"''\"",
                             kGraph.string()),
                 out) == 1);
+  CHECK_THAT(out, Contains("mission: 0 of 4 goals reached"));
+  CHECK_THAT(out, Contains("1. aisle 1 (10.00, 5.25): the drives stayed in safe stop after 13."));
+  CHECK_THAT(out, Contains("4. home (2.00, 1.50): the drives stayed in safe stop"));
+  CHECK_THAT(out, Contains("drives: 1 safe stop(s), 0 recover(ies), faults seen: feedback "
+                           "timeout, heartbeat timeout; in safe stop at the end"));
 }
 
 TEST_CASE("a recorded run on the virtual bus replays bit for bit, the bus included") {
@@ -103,10 +108,9 @@ TEST_CASE("a recorded run on the virtual bus replays bit for bit, the bus includ
       CHECK_THAT(out, Contains("sources from the log: map, robot, board"));
       CHECK_THAT(out, Contains("0 differ"));
     }
-    // A drive parameter that changes what goes on the bus is located on it.
-    CHECK(
-        run_cli(fmt::format("replay {} --verify --set drive.command_timeout_s=0.001", log.string()),
-                out) == 6);
-    CHECK_THAT(out, Contains("drive."));
+    // A changed drive parameter is located on the drive's stream that it changes.
+    CHECK(run_cli(fmt::format("replay {} --verify --set drive.status_rate_hz=20", log.string()),
+                  out) == 6);
+    CHECK_THAT(out, Contains("first divergence: node 'drive', port 'status'"));
   }
 }

@@ -31,6 +31,8 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"map_sight_range_m", ParamType::kDouble, "m", "3.0", 0.1, 1000, nullptr,
      "Map recall counts the true obstacle surfaces within this range of the true path, in line "
      "of sight (reference_grid connected)"},
+    {"drive_stop_timeout_s", ParamType::kDouble, "s", "5.0", 0.01, 1e9, nullptr,
+     "The drives in safe stop this long (drive_status connected): the goal is given up"},
     {"failure_exit", ParamType::kBool, "", "true", 0, 0, nullptr,
      "A goal given up (no path, timed out, too many re-plans) or a collision fails the run "
      "(non-zero exit); a run stopped early (a duration, Ctrl-C) does not"},
@@ -51,11 +53,14 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"reference_grid", PortDirection::kInput, omniflow::OccupancyGrid::kTypeName, false,
      "The true map (simulation): `grid`, the map navigation used, is scored against it "
      "(Table I, blocked-cell precision and recall) and drawn over it"},
+    {"drive_status", PortDirection::kInput, omniflow::DriveStatus::kTypeName, false,
+     "The drives' link (omni_drive): safe stops are reported, and one that lasts gives the goal "
+     "up"},
     {"goal", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
      "Current goal, world frame; header.sequence_number numbers each request"},
 };
 
-enum class Outcome { kPending, kReached, kUnreachable, kTimedOut, kTooManyReplans };
+enum class Outcome { kPending, kReached, kUnreachable, kTimedOut, kTooManyReplans, kDrivesStopped };
 
 std::string_view to_string(Outcome outcome) {
   switch (outcome) {
@@ -69,6 +74,8 @@ std::string_view to_string(Outcome outcome) {
       return "timed out";
     case Outcome::kTooManyReplans:
       return "too many re-plans";
+    case Outcome::kDrivesStopped:
+      return "the drives stayed in safe stop";
   }
   return "?";
 }
@@ -124,6 +131,8 @@ class Mission final : public omniflow::Node {
     reference_in_ = context.input<omniflow::OccupancyGrid>("reference_grid");
     sight_range_m_ = p.get_double("map_sight_range_m");
     failure_exit_ = p.get_bool("failure_exit");
+    drive_stop_timeout_ns_ = static_cast<std::int64_t>(p.get_double("drive_stop_timeout_s") * 1e9);
+    drive_in_ = context.input<omniflow::DriveStatus>("drive_status");
     goal_out_ = context.output<omniflow::PlanarPose>("goal");
     return omniflow::Status::ok();
   }
@@ -136,7 +145,9 @@ class Mission final : public omniflow::Node {
     if (estimate == nullptr) return omniflow::Status::ok();  // wait for localisation
     if (path_in_.fresh()) take_path(*path_in_.get());
     record(*estimate);
+    const bool drives_stopped = watch_drives();
     if (current_ == goals_.size()) return omniflow::Status::ok();
+    if (drives_stopped && requested_) return finish_goal(Outcome::kDrivesStopped);
     if (!requested_) {
       request(context, /*replan=*/false);
       return omniflow::Status::ok();
@@ -186,7 +197,8 @@ class Mission final : public omniflow::Node {
     std::size_t given_up = 0;
     for (const Result& r : results_) {
       given_up += r.outcome == Outcome::kUnreachable || r.outcome == Outcome::kTimedOut ||
-                          r.outcome == Outcome::kTooManyReplans
+                          r.outcome == Outcome::kTooManyReplans ||
+                          r.outcome == Outcome::kDrivesStopped
                       ? 1
                       : 0;
     }
@@ -211,6 +223,23 @@ class Mission final : public omniflow::Node {
     std::uint64_t collisions_before = 0;  ///< The simulator's count when the goal was first sent.
     std::uint64_t collisions = 0;         ///< Collisions on the way to it.
   };
+
+  /// True when the drives have been in safe stop for drive_stop_timeout_s (the timer restarts
+  /// with each goal, so that every goal given up waited as long).
+  bool watch_drives() {
+    if (!drive_in_.fresh() || drive_in_.get() == nullptr) {
+      return safe_stop_since_ns_ >= 0 && now_ns_ - safe_stop_since_ns_ > drive_stop_timeout_ns_;
+    }
+    const omniflow::DriveStatus& status = *drive_in_.get();
+    drives_ = status;
+    drives_seen_ = true;
+    if (status.state != omniflow::DriveLinkState::kSafeStop) {
+      safe_stop_since_ns_ = -1;
+      return false;
+    }
+    if (safe_stop_since_ns_ < 0) safe_stop_since_ns_ = now_ns_;
+    return now_ns_ - safe_stop_since_ns_ > drive_stop_timeout_ns_;
+  }
 
   void request(const omniflow::TickContext& context, bool replan) {
     if (!replan) {
@@ -240,6 +269,8 @@ class Mission final : public omniflow::Node {
     }
     ++current_;
     requested_ = false;
+    if (outcome == Outcome::kDrivesStopped)
+      safe_stop_since_ns_ = now_ns_;  // the next goal waits too
     if (current_ < goals_.size()) return omniflow::Status::ok();
     return omniflow::Status::finished(fmt::format("mission over, {}", reached_summary()));
   }
@@ -376,6 +407,15 @@ class Mission final : public omniflow::Node {
       fmt::print("  tracking: no samples (no true_pose connected, or no plan was followed)\n");
     }
     fmt::print("  collisions: {}\n", collisions_);
+    if (drives_seen_) {
+      fmt::print("  drives: {} safe stop(s), {} recover(ies), faults seen: {}{}\n",
+                 drives_.safe_stops, drives_.recoveries,
+                 omniflow::drive_fault_names(drives_.fault_flags_seen),
+                 drives_.state == omniflow::DriveLinkState::kSafeStop
+                     ? fmt::format("; in safe stop at the end ({})",
+                                   omniflow::drive_fault_names(drives_.fault_flags))
+                     : std::string());
+    }
     if (reference_.width_cells > 0 && grid_.width_cells > 0) print_map_score();
     if (trace_cut_) {
       fmt::print("  note: the picture's traces were cut at max_trace_points = {}\n",
@@ -408,6 +448,11 @@ class Mission final : public omniflow::Node {
   omniflow::OccupancyGrid grid_, reference_;
   double sight_range_m_ = 3.0;
   bool failure_exit_ = true;
+  std::int64_t drive_stop_timeout_ns_ = 0;
+  std::int64_t safe_stop_since_ns_ = -1;
+  omniflow::DriveStatus drives_;
+  bool drives_seen_ = false;
+  omniflow::Input<omniflow::DriveStatus> drive_in_;
   omniflow::Input<omniflow::TrackingStatus> status_in_;
   omniflow::Input<omniflow::PlanarPose> estimate_in_;
   omniflow::Input<omniflow::PlanarPose> truth_in_;

@@ -142,27 +142,9 @@ class OmniDrive final : public omniflow::Node {
         "(ignored), {} safe stop(s), {} recover(ies), faults seen: {}\n",
         protocol_, bus_.name(), bus_.sent(), bus_.send_failures(), bus_.received(),
         o.frames_malformed, supervisor_->safe_stops(), supervisor_->recoveries(),
-        describe(supervisor_->faults_seen()));
+        omniflow::drive_fault_names(supervisor_->faults_seen()));
     bus_.close();
     return omniflow::Status::ok();
-  }
-
-  static std::string describe(std::uint32_t faults) {
-    if (faults == 0) return "none";
-    std::string text;
-    const auto add = [&](std::uint32_t bit, const char* name) {
-      if ((faults & bit) == 0) return;
-      if (!text.empty()) text += ", ";
-      text += name;
-    };
-    add(omniflow::kDriveFaultCommandTimeout, "command timeout");
-    add(omniflow::kDriveFaultFeedbackTimeout, "feedback timeout");
-    add(omniflow::kDriveFaultHeartbeatTimeout, "heartbeat timeout");
-    add(omniflow::kDriveFaultBusOff, "bus-off");
-    add(omniflow::kDriveFaultErrorPassive, "error passive");
-    add(omniflow::kDriveFaultDriveReported, "drive fault");
-    add(omniflow::kDriveFaultSendFailed, "send failed");
-    return text;
   }
 
  private:

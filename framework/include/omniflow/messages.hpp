@@ -12,7 +12,9 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace omniflow {
@@ -461,6 +463,27 @@ enum DriveFault : std::uint32_t {
   kDriveFaultDriveReported = 1U << 5U,  ///< the drive says it is in fault (status, EMCY)
   kDriveFaultSendFailed = 1U << 6U,     ///< the bus refused a frame
 };
+
+/// The DriveFault bits in words ("command timeout, bus-off"), or "none". Inline: plugins see
+/// only headers of the framework.
+inline std::string drive_fault_names(std::uint32_t faults) {
+  constexpr std::pair<std::uint32_t, std::string_view> kNames[] = {
+      {kDriveFaultCommandTimeout, "command timeout"},
+      {kDriveFaultFeedbackTimeout, "feedback timeout"},
+      {kDriveFaultHeartbeatTimeout, "heartbeat timeout"},
+      {kDriveFaultBusOff, "bus-off"},
+      {kDriveFaultErrorPassive, "error passive"},
+      {kDriveFaultDriveReported, "drive fault"},
+      {kDriveFaultSendFailed, "send failed"},
+  };
+  std::string text;
+  for (const auto& [bit, name] : kNames) {
+    if ((faults & bit) == 0) continue;
+    if (!text.empty()) text += ", ";
+    text += name;
+  }
+  return text.empty() ? "none" : text;
+}
 
 /// Health of the link to the drives, from the host's side.
 struct DriveStatus {
