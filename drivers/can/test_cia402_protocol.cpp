@@ -265,3 +265,15 @@ TEST_CASE("the error code of a fault whose EMCY was lost is read with an SDO upl
   CHECK_FALSE(cia402::encode_sdo_response(2, upload));
   CHECK_FALSE(cia402::encode_sdo_upload_request(0, cia402::kErrorCode));
 }
+
+TEST_CASE("a simulated drive's statusword reads back as its state") {
+  using cia402::DriveState;
+  for (const auto state :
+       {DriveState::kNotReadyToSwitchOn, DriveState::kSwitchOnDisabled,
+        DriveState::kReadyToSwitchOn, DriveState::kSwitchedOn, DriveState::kOperationEnabled,
+        DriveState::kQuickStopActive, DriveState::kFaultReactionActive, DriveState::kFault}) {
+    CAPTURE(cia402::to_string(state));
+    CHECK(cia402::state_of(cia402::statusword_of(state)) == state);
+  }
+  CHECK(cia402::state_of(cia402::statusword_of(DriveState::kUnknown)) == DriveState::kFault);
+}

@@ -170,31 +170,6 @@ class Stm32Board final : public DriveBoard {
   std::uint8_t status_counter_ = 0;
 };
 
-// CiA 402's statusword for each state (bits 0-3, 5, 6; the profile's table).
-std::uint16_t statusword_of(drivers::cia402::DriveState state) {
-  using drivers::cia402::DriveState;
-  switch (state) {
-    case DriveState::kNotReadyToSwitchOn:
-      return 0x0000;
-    case DriveState::kSwitchOnDisabled:
-      return 0x0040;
-    case DriveState::kReadyToSwitchOn:
-      return 0x0021;
-    case DriveState::kSwitchedOn:
-      return 0x0023;
-    case DriveState::kOperationEnabled:
-      return 0x0027;
-    case DriveState::kQuickStopActive:
-      return 0x0007;
-    case DriveState::kFaultReactionActive:
-      return 0x000F;
-    case DriveState::kFault:
-    case DriveState::kUnknown:
-      break;
-  }
-  return 0x0008;
-}
-
 class Cia402Drives final : public DriveBoard {
  public:
   explicit Cia402Drives(const BoardParameters& parameters) : parameters_(parameters) {}
@@ -271,8 +246,8 @@ class Cia402Drives final : public DriveBoard {
       if (drive.sync_pending) {
         const double units = std::clamp(measured[w] * parameters_.velocity_units_per_rad_per_s,
                                         -2147483647.0, 2147483647.0);
-        send(cia402::encode_tpdo1(
-                 node, {statusword_of(drive.state), static_cast<std::int32_t>(std::lround(units))}),
+        send(cia402::encode_tpdo1(node, {cia402::statusword_of(drive.state),
+                                         static_cast<std::int32_t>(std::lround(units))}),
              sink);
         drive.sync_pending = false;
       }

@@ -86,6 +86,29 @@ std::string_view to_string(DecodeError error) {
   return "?";
 }
 
+std::uint16_t statusword_of(DriveState state) {
+  switch (state) {
+    case DriveState::kNotReadyToSwitchOn:
+      return 0x0000;
+    case DriveState::kSwitchOnDisabled:
+      return 0x0040;
+    case DriveState::kReadyToSwitchOn:
+      return 0x0021;
+    case DriveState::kSwitchedOn:
+      return 0x0023;
+    case DriveState::kOperationEnabled:
+      return 0x0027;
+    case DriveState::kQuickStopActive:
+      return 0x0007;
+    case DriveState::kFaultReactionActive:
+      return 0x000F;
+    case DriveState::kFault:
+    case DriveState::kUnknown:
+      break;
+  }
+  return 0x0008;
+}
+
 DriveState state_of(std::uint16_t statusword) {
   // CiA 402's table: bits 0-3 and 6 (mask 0x4F) for the states without quick stop, bit 5 too
   // (mask 0x6F) for those it distinguishes.

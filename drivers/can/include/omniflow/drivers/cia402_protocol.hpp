@@ -63,6 +63,9 @@ std::string_view to_string(DriveState state);
 
 /// Statusword bits 0-3, 5, 6 decide the state (bit 4, voltage enabled, does not).
 DriveState state_of(std::uint16_t statusword);
+/// The statusword a drive in `state` reports (those bits only): the inverse of state_of, for
+/// simulated drives. kUnknown reports as a fault.
+std::uint16_t statusword_of(DriveState state);
 
 /// Controlword commands that move the state machine (bit 7, fault reset, acts on its rising
 /// edge: send 0 first, then kFaultReset).
