@@ -40,6 +40,7 @@ endif()
 find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
+find_package(CycloneDDS 0.10 REQUIRED)  # DDS publishing, remote commands, the monitor (cyclonedds-dev)
 find_package(Threads REQUIRED)
 
 # OpenCV's CMake package comes only with libopencv-dev, which pulls ~150 packages (Qt, VTK,

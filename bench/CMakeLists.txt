@@ -75,3 +75,9 @@ if(OMNIFLOW_BUILD_TESTS)
   add_test(NAME "omni_drive: every watchdog zeroes the command within 2 periods (benchmark)"
            COMMAND omniflow-bench-drive-watchdogs)
 endif()
+
+# DDS: the receiving process of scripts/bench-dds (latency from the graph to a monitor, losses).
+add_executable(omniflow-bench-dds-receive dds_bench.cpp)
+target_link_libraries(omniflow-bench-dds-receive PRIVATE omniflow_dds CLI11::CLI11 fmt::fmt
+  omniflow_warnings)
+set_target_properties(omniflow-bench-dds-receive PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -31,8 +31,11 @@ target_compile_definitions(omniflow_framework PRIVATE
   OMNIFLOW_INSTALL_PLUGIN_DIR="${OMNIFLOW_PLUGIN_INSTALL_DIR}")
 
 omniflow_find_opencv(core imgproc imgcodecs)
-add_executable(omniflow cli/main.cpp cli/log_commands.cpp cli/eval_traj.cpp)
+add_executable(omniflow cli/main.cpp cli/log_commands.cpp cli/eval_traj.cpp cli/monitor.cpp)
 target_link_libraries(omniflow PRIVATE omniflow_framework CLI11::CLI11 omniflow_warnings
   omniflow::opencv_core omniflow::opencv_imgproc omniflow::opencv_imgcodecs)
 set_target_properties(omniflow PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 install(TARGETS omniflow RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+add_subdirectory(dds)
+target_link_libraries(omniflow PRIVATE omniflow_dds)

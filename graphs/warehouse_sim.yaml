@@ -50,6 +50,15 @@ nodes:
       first_wheel_angle_rad: {file: ../config/robot.yaml, key: wheel.first_angle_rad}
       max_wheel_speed_rad_per_s: {file: ../config/robot.yaml, key: wheel.max_speed_rad_per_s}
 
+  # Goal, cancel, stop and resume from DDS (RViz's 2D Goal Pose, `omniflow monitor goal`),
+  # checked against the map. Beside the controller: a stop zeroes the wheels in the same tick.
+  # A source: what arrived is recorded, and replay feeds it from the log.
+  - name: remote
+    plugin: remote_commands
+    rate_hz: 100
+    deadline_s: 0
+    source: true
+
   # The simulated robot stands for the hardware: replay feeds its outputs from the log.
   - name: robot
     plugin: robot_sim
@@ -90,6 +99,9 @@ connections:
   - map.grid -> controller.grid
   - map.grid -> robot.grid
   - map.grid -> mission.grid
+  - map.grid -> remote.grid
+  - remote.command -> mission.remote
+  - remote.command -> controller.remote
   - mission.goal -> planner.goal
   - filter.estimate -> planner.pose
   - planner.path -> controller.path
@@ -103,3 +115,23 @@ connections:
   - robot.collisions -> mission.collisions
   - filter.estimate -> mission.estimate
   - {from: controller.status, to: mission.status, delay: true}
+
+# The robot's state on DDS (docs/dds.md): ROS 2 tools see rt/robot1/* as a ROS 2 node's topics
+# (`ros2 topic echo /robot1/odom`); `omniflow monitor` reads them all. Simulated runs publish
+# every message they decimate to (waiting for the publisher: time is logical); realtime runs
+# never wait and count what they drop.
+dds:
+  domain_id: 0
+  namespace: robot1
+  config: ../config/cyclonedds.xml
+  health_rate_hz: 1
+  publish:
+    - {channel: filter.state, topic: odom, rate_hz: 50}                   # nav_msgs/Odometry
+    - {channel: filter.state, topic: filter_state, profile: omniflow, rate_hz: 50}  # the 6x6
+    - {channel: map.grid, topic: map}                    # nav_msgs/OccupancyGrid, latched
+    - {channel: planner.path, topic: plan}               # nav_msgs/Path, latched
+    - {channel: mission.goal, topic: goal, reliability: reliable, durability: transient_local}
+    - {channel: robot.wheel_speeds, topic: wheel_speeds, rate_hz: 50}     # sensor_msgs/JointState
+    - {channel: controller.command, topic: wheel_command, rate_hz: 50}
+    - {channel: controller.status, topic: tracking, rate_hz: 10}          # omniflow profile
+    - {channel: remote.command, topic: accepted_commands, reliability: reliable, depth: 16}

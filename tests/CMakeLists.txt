@@ -30,26 +30,28 @@ omniflow_framework_test(test_omni_kinematics)
 omniflow_framework_test(test_recording)
 omniflow_framework_test(test_replay)
 omniflow_framework_test(test_log_damage)
+omniflow_framework_test(test_dds)
+target_link_libraries(test_dds PRIVATE omniflow_dds)
 add_dependencies(test_replay omniflow_map_server omniflow_mission omniflow_planner
-  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow)
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands omniflow)
 add_dependencies(test_recording omniflow_map_server omniflow_mission omniflow_planner
-  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow)
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands omniflow)
 omniflow_framework_test(test_camera_graphs)
 add_dependencies(test_camera_graphs omniflow omniflow_camera_sim omniflow_camera_sequence
   omniflow_image_statistics omniflow_map_server omniflow_mission omniflow_planner
-  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter)
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands)
 # The default graph end to end; it needs the navigation plugins built.
 omniflow_framework_test(test_warehouse_sim)
 target_link_libraries(test_warehouse_sim PRIVATE omniflow::opencv_core omniflow::opencv_imgcodecs)
 target_compile_definitions(test_warehouse_sim PRIVATE
   $<$<BOOL:${OMNIFLOW_SANITIZE}>:OMNIFLOW_SANITIZE_BUILD>)
 add_dependencies(test_warehouse_sim omniflow_map_server omniflow_mission omniflow_planner
-  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter)
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands)
 omniflow_framework_test(test_warehouse_sim_can)
 target_compile_definitions(test_warehouse_sim_can PRIVATE
   $<$<BOOL:${OMNIFLOW_SANITIZE}>:OMNIFLOW_SANITIZE_BUILD>)
 add_dependencies(test_warehouse_sim_can omniflow_map_server omniflow_mission omniflow_planner
-  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_omni_drive
+  omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands omniflow_omni_drive
   omniflow_drive_board_sim)
 add_dependencies(test_plugin_loading
   omniflow_broken_bad_abi omniflow_broken_no_entry omniflow_broken_unresolved_symbol
@@ -61,10 +63,10 @@ add_dependencies(test_plugin_loading
 # normal build.
 if(NOT OMNIFLOW_SANITIZE)
   add_executable(test_no_allocation test_no_allocation.cpp)
-  target_link_libraries(test_no_allocation PRIVATE omniflow_test_support Catch2::Catch2 omniflow_warnings)
+  target_link_libraries(test_no_allocation PRIVATE omniflow_test_support omniflow_dds Catch2::Catch2 omniflow_warnings)
   target_compile_definitions(test_no_allocation PRIVATE OMNIFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(test_no_allocation omniflow_map_server omniflow_mission omniflow_planner omniflow_camera_sim
-    omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_direct_vo
+    omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands omniflow_direct_vo
     omniflow_omni_drive omniflow_drive_board_sim)
   catch_discover_tests(test_no_allocation TEST_PREFIX "test_no_allocation: " EXTRA_ARGS --warn NoTests)
 endif()
@@ -80,3 +82,7 @@ endforeach()
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME "plugin READMEs match the declarations"
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/update-plugin-docs --check $<TARGET_FILE:omniflow>)
+
+# DDS, two processes on loopback (docs/dds.md): a graph publishing, `omniflow monitor`, and an
+# independent ROS 2 profile subscriber built from the .msg definitions alone.
+add_subdirectory(dds)

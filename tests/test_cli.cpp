@@ -47,10 +47,12 @@ TEST_CASE("usage errors exit 2") {
   CHECK(run_cli("", out) == 2);
   CHECK(run_cli("run", out) == 2);
   // An unknown command is named as such, with or without --help.
+  CHECK(run_cli("simulate", out) == 2);
+  CHECK_THAT(out, Catch::Contains("unknown command 'simulate' (commands: run,"));
+  CHECK(run_cli("simulate --help", out) == 2);
+  CHECK_THAT(out, Catch::Contains("unknown command 'simulate'"));
+  // A command group without its subcommand.
   CHECK(run_cli("monitor", out) == 2);
-  CHECK_THAT(out, Catch::Contains("unknown command 'monitor' (commands: run,"));
-  CHECK(run_cli("monitor --help", out) == 2);
-  CHECK_THAT(out, Catch::Contains("unknown command 'monitor'"));
 }
 
 TEST_CASE("check: 0 for a good graph, 3 with file:line:column errors for a bad one") {

@@ -175,6 +175,43 @@ TEST_CASE("malformed graphs are reported with location and cause") {
        "    rate_hz: 100\n  - {name: a, plugin: scalar_probe, rate_hz: 100, deadline_s: 0}\n  - "
        "{name: b, plugin: scalar_probe, rate_hz: 100, deadline_s: 0}\n  - name: lpf",
        "cycle without a delay: a -> b -> a", 17, 5},
+      // The dds: section (docs/dds.md). Appended after line 14, so it starts at line 15.
+      {"dds: unknown key", "", "dds:\n  domain: 3\n",
+       "unknown key 'domain' in dds, did you mean 'domain_id'?", 16, 3},
+      {"dds: domain out of range", "", "dds:\n  domain_id: 300\n",
+       "domain_id must be within [0, 232], got 300", 16, 14},
+      {"dds: bad namespace", "", "dds:\n  namespace: /robot1\n",
+       "namespace '/robot1' is not a ROS 2 name", 16, 14},
+      {"dds: channel not in the graph", "",
+       "dds:\n  publish:\n    - {channel: src.valu, topic: v}\n",
+       "dds publishes 'src.valu', which is not a channel of this graph, did you mean 'src.value'?",
+       17, 17},
+      {"dds: no ROS 2 twin", "",
+       "dds:\n  publish:\n    - {channel: src.value, topic: v, profile: ros2}\n",
+       "'src.value' carries omniflow.Scalar, which has no ROS 2 twin: publish it with profile: "
+       "omniflow",
+       17, 47},
+      {"dds: bad topic name", "", "dds:\n  publish:\n    - {channel: src.value, topic: 9v}\n",
+       "topic '9v' is not a relative ROS 2 name", 17, 35},
+      {"dds: a topic twice", "",
+       "dds:\n  publish:\n    - {channel: src.value, topic: v}\n    - {channel: lpf.output, "
+       "topic: v}\n",
+       "topic 'rt/v' is published twice (also at line 17)", 18, 36},
+      {"dds: health topic taken", "",
+       "dds:\n  publish:\n    - {channel: src.value, topic: health}\n",
+       "topic 'rt/health' is published twice", 17, 35},
+      {"dds: transient local over best effort", "",
+       "dds:\n  publish:\n    - {channel: src.value, topic: v, reliability: best_effort, "
+       "durability: transient_local}\n",
+       "durability transient_local needs reliability reliable", 17, 7},
+      {"dds: unknown profile", "",
+       "dds:\n  publish:\n    - {channel: src.value, topic: v, profile: ros}\n",
+       "profile 'ros' is not ros2 or omniflow", 17, 47},
+      {"dds: publish entry without a topic", "", "dds:\n  publish:\n    - {channel: src.value}\n",
+       "dds publish entry has no 'topic'", 17, 7},
+      {"dds: depth out of range", "",
+       "dds:\n  publish:\n    - {channel: src.value, topic: v, depth: 0}\n",
+       "depth must be within [1, 1000], got 0", 17, 45},
   };
   for (const auto& c : cases) {
     std::string yaml = apply(c);

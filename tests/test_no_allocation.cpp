@@ -1,5 +1,7 @@
 // The framework's steady-state tick does no heap allocation: proven with a counting allocator.
 #define CATCH_CONFIG_MAIN
+#include <unistd.h>
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -7,14 +9,20 @@
 #include <catch2/catch.hpp>
 
 #include "graph_harness.hpp"
+#include "omniflow/dds/publisher.hpp"
 #include "omniflow/recorder.hpp"
 
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<std::uint64_t> g_allocations{0};
+/// When set, only threads marked t_counted count: the scheduler's thread, not the DDS threads
+/// beside it (the publisher's and Cyclone's, which allocate by design, off the tick's path).
+std::atomic<bool> g_marked_threads_only{false};
+thread_local bool t_counted = false;
 
 void* counted_allocate(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed))
+  if (g_counting.load(std::memory_order_relaxed) &&
+      (!g_marked_threads_only.load(std::memory_order_relaxed) || t_counted))
     g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
   throw std::bad_alloc();
@@ -112,7 +120,8 @@ TEST_CASE("the navigation loop allocates nothing while the robot drives a plan")
     std::string errors;
     auto graph = omniflow::testing::resolve_file(
         std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml", errors,
-        {"scheduler.threads=" + std::to_string(threads), "mission.report_png=''"});
+        {"scheduler.threads=" + std::to_string(threads), "mission.report_png=''",
+         "dds.enabled=false"});
     CHECK(count_allocations(std::move(graph), errors, 1000) == 0);
   }
 }
@@ -135,7 +144,7 @@ TEST_CASE("recording allocates nothing on the scheduler thread") {
   std::string errors;
   auto graph = omniflow::testing::resolve_file(
       std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml", errors,
-      {"scheduler.threads=1", "mission.report_png=''"});
+      {"scheduler.threads=1", "mission.report_png=''", "dds.enabled=false"});
   INFO(errors);
   REQUIRE(graph);
   omniflow::Scheduler scheduler(std::move(*graph));
@@ -161,6 +170,46 @@ TEST_CASE("recording allocates nothing on the scheduler thread") {
   CHECK(recorder.dropped() == 0);
   CHECK(recorder.recorded() > 4000 * 4);
   CHECK(recorder.error().empty());
+}
+
+TEST_CASE("publishing on DDS allocates nothing on the scheduler thread") {
+  // The default graph's dds: section (state at 50 Hz, map, plan, wheels, tracking, health) with
+  // the publisher attached as the CLI attaches it. Its threads and Cyclone's convert and write
+  // off the tick's path; what is counted is the scheduler thread: decimation, the ring, the post.
+  std::string errors;
+  auto graph = omniflow::testing::resolve_file(
+      std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml", errors,
+      {"scheduler.threads=1", "mission.report_png=''",
+       "dds.namespace=no_allocation_" + std::to_string(getpid())});
+  INFO(errors);
+  REQUIRE(graph);
+  omniflow::Scheduler scheduler(std::move(*graph));
+  omniflow::dds::Publisher publisher(scheduler.graph(), scheduler);
+  scheduler.set_observer(&publisher);
+  REQUIRE(scheduler.configure().is_ok());
+  REQUIRE(scheduler.start().is_ok());
+  for (int i = 0; i < 1000; ++i)
+    REQUIRE(scheduler.step());
+  g_allocations = 0;
+  t_counted = true;
+  g_marked_threads_only = true;
+  g_counting = true;
+  for (int i = 0; i < 3000; ++i)
+    REQUIRE(scheduler.step());
+  g_counting = false;
+  g_marked_threads_only = false;
+  t_counted = false;
+  CHECK(g_allocations.load() == 0);
+  REQUIRE(scheduler.stop().is_ok());
+  publisher.finish();
+  std::uint64_t written = 0;
+  for (const auto& topic : publisher.statistics()) {
+    INFO(topic.topic);
+    CHECK(topic.dropped == 0);
+    CHECK(topic.failed == 0);
+    written += topic.written;
+  }
+  CHECK(written >= 4000 / 20 * 4);  // odom, filter_state, wheels, command at 50 Hz
 }
 
 TEST_CASE("the camera renders without allocating once its slots have their size") {

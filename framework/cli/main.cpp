@@ -17,6 +17,8 @@
 
 #include "eval_traj.hpp"
 #include "log_commands.hpp"
+#include "monitor.hpp"
+#include "omniflow/dds/publisher.hpp"
 #include "omniflow/graph.hpp"
 #include "omniflow/recorder.hpp"
 #include "omniflow/replay.hpp"
@@ -334,6 +336,33 @@ class Observers final : public MessageObserver {
   std::vector<MessageObserver*> observers_;
 };
 
+/// What reached DDS, per topic; drops and failures are said even with --quiet.
+void print_dds_report(const dds::Publisher& publisher, bool quiet) {
+  const auto statistics = publisher.statistics();
+  if (!quiet) {
+    fmt::print("\n{:<28} {:<46} {:>8} {:>8} {:>8} {:>7} {:>18}\n", "DDS topic", "type", "queued",
+               "written", "dropped", "failed", "tick->write p50/99");
+    for (const auto& t : statistics) {
+      fmt::print("{:<28} {:<46} {:>8} {:>8} {:>8} {:>7} {:>18}\n", t.topic, t.type, t.queued,
+                 t.written, t.dropped, t.failed,
+                 t.written > 0 && t.handoff_p50_ns > 0
+                     ? fmt::format("{:.0f}/{:.0f} us", static_cast<double>(t.handoff_p50_ns) * 1e-3,
+                                   static_cast<double>(t.handoff_p99_ns) * 1e-3)
+                     : std::string("-"));
+    }
+  }
+  for (const auto& t : statistics) {
+    if (t.dropped > 0) {
+      fmt::print(stderr,
+                 "WARNING: DDS topic {} dropped {} of {} messages: the publisher fell behind "
+                 "(raise its queue_kib or lower its rate_hz)\n",
+                 t.topic, t.dropped, t.dropped + t.queued);
+    }
+  }
+  if (!publisher.first_error().empty())
+    fmt::print(stderr, "WARNING: DDS: {}\n", publisher.first_error());
+}
+
 struct RecordOptions {
   std::string file;
   std::vector<std::string> channels;
@@ -376,6 +405,16 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
     }
     observers.add(recorder.get());
   }
+  std::unique_ptr<dds::Publisher> publisher;
+  if (scheduler.graph().spec.dds.enabled) {
+    try {
+      publisher = std::make_unique<dds::Publisher>(scheduler.graph(), scheduler);
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "error: DDS: {}\n", e.what());
+      return kExitRunFailed;
+    }
+    observers.add(publisher.get());
+  }
   if (!observers.empty()) scheduler.set_observer(&observers);
   if (Status status = scheduler.configure(); !status.is_ok()) {
     fmt::print(stderr, "error: {}\n", status.message());
@@ -410,6 +449,10 @@ int command_run(const std::string& file, const std::vector<std::string>& overrid
       fmt::print(stderr, "error: node '{}' failed: {}\n", scheduler.graph().nodes[i].name,
                  scheduler.node_failure(static_cast<int>(i)));
     }
+  }
+  if (publisher) {
+    publisher->finish();
+    print_dds_report(*publisher, quiet);
   }
   bool record_failed = false;
   if (recorder) {
@@ -648,6 +691,9 @@ int main(int argc, char** argv) {
   eval->add_option("--max-ate", eval_options.max_ate_m, "Exit 1 when the ATE RMSE is above this, m")
       ->check(CLI::NonNegativeNumber);
 
+  cli::MonitorOptions monitor_options;
+  auto* monitor = cli::add_monitor_command(app, monitor_options);
+
   auto* idl = app.add_subcommand("idl", "Print the OMG IDL of every message type (for DDS)");
   auto* version = app.add_subcommand("version", "Print the version");
 
@@ -672,6 +718,10 @@ int main(int argc, char** argv) {
 
   try {
     const auto overrides = collect_overrides(sets, duration, threads, mode);
+    if (*monitor) {
+      install_signal_handlers();
+      return cli::run_monitor(*monitor, monitor_options, g_stop_requested);
+    }
     if (*run) return command_run(graph_file, overrides, quiet, digest, record);
     if (*log_info) return cli::log_info(log_file);
     if (*log_repair) return cli::log_repair(log_file, repair_output);

@@ -1,4 +1,6 @@
 #include "omniflow/graph.hpp"
+
+#include "omniflow/dds_profile.hpp"
 #include "omniflow/yaml_text.hpp"
 
 #include <sched.h>
@@ -187,7 +189,7 @@ class Parser final {
     bool saw_nodes = false;
     for_each_entry(
         root, "the graph file",
-        {"omniflow", "description", "plugin_path", "scheduler", "nodes", "connections"},
+        {"omniflow", "description", "plugin_path", "scheduler", "nodes", "connections", "dds"},
         [&](const std::string& key, const YAML::Node& value) {
           if (key == "omniflow") {
             int version = 0;
@@ -206,6 +208,8 @@ class Parser final {
             parse_nodes(value, graph);
           } else if (key == "connections") {
             parse_connections(value, graph);
+          } else if (key == "dds") {
+            parse_dds(value, graph.dds);
           }
         });
     if (!saw_nodes) diagnostics_.error({file_.string(), 1, 1}, "the graph has no 'nodes' list");
@@ -232,6 +236,158 @@ class Parser final {
         add(entry);
     } else {
       add(value);
+    }
+  }
+
+  /// A ROS 2 name, relative: segments of letters, digits and '_', not starting with a digit,
+  /// joined by single '/' (ROS 2's rules for topic names and namespaces).
+  static bool valid_ros_name(std::string_view name) {
+    if (name.empty()) return false;
+    std::size_t start = 0;
+    while (start <= name.size()) {
+      const std::size_t end = std::min(name.find('/', start), name.size());
+      const std::string_view segment = name.substr(start, end - start);
+      if (segment.empty() || std::isdigit(static_cast<unsigned char>(segment[0]))) return false;
+      for (char c : segment) {
+        if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_')) return false;
+      }
+      start = end + 1;
+    }
+    return true;
+  }
+
+  void parse_dds(const YAML::Node& value, DdsSpec& dds) {
+    dds.enabled = true;  // unless it says enabled: false
+    dds.location = where(value);
+    dds.namespace_location = dds.location;
+    for_each_entry(
+        value, "dds", {"enabled", "domain_id", "namespace", "config", "health_rate_hz", "publish"},
+        [&](const std::string& key, const YAML::Node& v) {
+          if (key == "enabled") {
+            read(v, key, dds.enabled, "true or false");
+          } else if (key == "domain_id") {
+            // DDS maps domains to UDP ports: 0-232 is what the RTPS port formula allows.
+            if (read(v, key, dds.domain_id, "a DDS domain id") && dds.domain_id > 232) {
+              error(v, fmt::format("domain_id must be within [0, 232], got {}", dds.domain_id));
+            }
+          } else if (key == "namespace") {
+            dds.namespace_location = where(v);
+            if (read(v, key, dds.robot_namespace, "a ROS 2 namespace") &&
+                !dds.robot_namespace.empty() && !valid_ros_name(dds.robot_namespace)) {
+              error(v, fmt::format("namespace '{}' is not a ROS 2 name (letters, digits and '_' "
+                                   "in segments joined by '/', no leading '/' or digit)",
+                                   dds.robot_namespace));
+            }
+          } else if (key == "config") {
+            std::string text;
+            if (!read(v, key, text, "a Cyclone DDS XML file")) return;
+            dds.config = (directory() / text).lexically_normal();
+            std::error_code ec;
+            if (!std::filesystem::is_regular_file(dds.config, ec)) {
+              error(v, fmt::format("dds config '{}' does not exist", dds.config.string()));
+            }
+          } else if (key == "health_rate_hz") {
+            if (read(v, key, dds.health_rate_hz, "a rate in Hz") &&
+                !(dds.health_rate_hz >= 0.0 && dds.health_rate_hz <= 100.0)) {
+              error(v, "health_rate_hz must be within [0, 100] (0: no health topic)");
+            }
+          } else if (key == "publish") {
+            parse_dds_publish(v, dds);
+          }
+        });
+  }
+
+  void parse_dds_publish(const YAML::Node& value, DdsSpec& dds) {
+    if (!value.IsSequence()) {
+      error(value, "'publish' must be a list of {channel, topic, ...} entries");
+      return;
+    }
+    for (const auto& entry : value) {
+      DdsTopicSpec topic;
+      topic.location = where(entry);
+      topic.profile_location = topic.location;
+      bool has_channel = false;
+      bool has_topic = false;
+      for_each_entry(
+          entry, "a dds publish entry",
+          {"channel", "topic", "profile", "ros_type", "rate_hz", "reliability", "durability",
+           "depth", "queue_kib"},
+          [&](const std::string& key, const YAML::Node& v) {
+            if (key == "channel") {
+              topic.channel_location = where(v);
+              has_channel = read(v, key, topic.channel, "a channel, node.port");
+            } else if (key == "topic") {
+              topic.topic_location = where(v);
+              has_topic = read(v, key, topic.topic, "a topic name");
+              if (has_topic && !valid_ros_name(topic.topic)) {
+                error(v, fmt::format("topic '{}' is not a relative ROS 2 name (letters, digits "
+                                     "and '_' in segments joined by '/')",
+                                     topic.topic));
+              }
+            } else if (key == "profile") {
+              topic.profile_location = where(v);
+              std::string profile;
+              if (!read(v, key, profile, "ros2 or omniflow")) return;
+              if (profile == "ros2") {
+                topic.profile = DdsProfile::kRos2;
+              } else if (profile == "omniflow") {
+                topic.profile = DdsProfile::kOmniflow;
+              } else {
+                error(v, fmt::format("profile '{}' is not ros2 or omniflow", profile));
+              }
+            } else if (key == "ros_type") {
+              topic.profile_location = where(v);
+              read(v, key, topic.ros_type, "a ROS 2 type, pkg/msg/Name");
+            } else if (key == "rate_hz") {
+              if (read(v, key, topic.rate_hz, "a rate in Hz") &&
+                  !(topic.rate_hz >= 0.0 && topic.rate_hz <= 1e6)) {
+                error(v, "rate_hz must be within [0, 1e6] (0: every message)");
+              }
+            } else if (key == "reliability") {
+              std::string text;
+              if (!read(v, key, text, "best_effort or reliable")) return;
+              if (text == "best_effort") {
+                topic.reliability = DdsReliability::kBestEffort;
+              } else if (text == "reliable") {
+                topic.reliability = DdsReliability::kReliable;
+              } else {
+                error(v, fmt::format("reliability '{}' is not best_effort or reliable", text));
+              }
+            } else if (key == "durability") {
+              std::string text;
+              if (!read(v, key, text, "volatile or transient_local")) return;
+              if (text == "volatile") {
+                topic.durability = DdsDurability::kVolatile;
+              } else if (text == "transient_local") {
+                topic.durability = DdsDurability::kTransientLocal;
+              } else {
+                error(v, fmt::format("durability '{}' is not volatile or transient_local", text));
+              }
+            } else if (key == "depth") {
+              if (read(v, key, topic.depth, "a history depth") &&
+                  (topic.depth < 1 || topic.depth > 1000)) {
+                error(v, fmt::format("depth must be within [1, 1000], got {}", topic.depth));
+              }
+            } else if (key == "queue_kib") {
+              std::size_t kib = 0;
+              if (read(v, key, kib, "a size in KiB") && (kib < 4 || kib > (std::size_t{1} << 20))) {
+                error(v, fmt::format("queue_kib must be within [4, 1048576] (4 KiB to 1 GiB), "
+                                     "got {}",
+                                     kib));
+              }
+              topic.queue_bytes = kib << 10;
+            }
+          });
+      if (!entry.IsMap()) continue;
+      if (!has_channel) error(entry, "dds publish entry has no 'channel' (node.port)");
+      if (!has_topic) error(entry, "dds publish entry has no 'topic'");
+      if (topic.durability == DdsDurability::kTransientLocal &&
+          topic.reliability == DdsReliability::kBestEffort) {
+        error(entry,
+              "durability transient_local needs reliability reliable: a late joiner "
+              "cannot be sent history over best-effort");
+      }
+      dds.publish.push_back(std::move(topic));
     }
   }
 
@@ -741,6 +897,26 @@ void apply_override(GraphSpec& graph, const std::string& assignment, Diagnostics
     }
     return;
   }
+  if (target == "dds") {
+    YAML::Node doc;
+    doc["nodes"] = YAML::Node(YAML::NodeType::Sequence);
+    doc["dds"][key] = value;
+    Diagnostics local;
+    auto parsed = parse_graph_text(YAML::Dump(doc), "<command line>", local);
+    for (const auto& d : local.all())
+      diagnostics.error(here, "--set " + assignment + ": " + d.message);
+    if (local.has_errors() || !parsed) return;
+    const DdsSpec& d = parsed->dds;
+    if (key == "enabled") graph.dds.enabled = d.enabled;
+    if (key == "domain_id") graph.dds.domain_id = d.domain_id;
+    if (key == "namespace") graph.dds.robot_namespace = d.robot_namespace;
+    if (key == "health_rate_hz") graph.dds.health_rate_hz = d.health_rate_hz;
+    if (key == "config") graph.dds.config = d.config;
+    if (key == "publish") {
+      diagnostics.error(here, "--set dds.publish: edit the graph file's dds.publish list instead");
+    }
+    return;
+  }
   for (auto& node : graph.nodes) {
     if (node.name == target) {
       std::error_code ec;
@@ -800,7 +976,10 @@ class Resolver final {
     check_inputs();
     const std::vector<int> order = execution_order();
     if (diagnostics_.error_count() != errors_before) return std::nullopt;
-    return build(order);
+    ResolvedGraph resolved = build(order);
+    resolve_dds(resolved);
+    if (diagnostics_.error_count() != errors_before) return std::nullopt;
+    return resolved;
   }
 
  private:
@@ -1177,6 +1356,84 @@ class Resolver final {
                                           "synchronous; mark one connection 'delay: true' or give "
                                           "a node a deadline_s)",
                                           fmt::join(names, " -> ")));
+  }
+
+  /// The `dds:` section against the channels: each names one, the ROS 2 type is a twin of the
+  /// channel's type, and no topic is published twice.
+  void resolve_dds(ResolvedGraph& graph) {
+    const DdsSpec& dds = graph_.dds;
+    std::vector<std::string> channel_names;
+    for (std::size_t c = 0; c < graph.channels.size(); ++c)
+      channel_names.push_back(graph.channel_name(static_cast<int>(c)));
+    const std::string prefix =
+        dds.robot_namespace.empty() ? "rt/" : "rt/" + dds.robot_namespace + "/";
+    std::map<std::string, SourceLocation> seen;
+    if (dds.health_rate_hz > 0.0) seen.emplace(prefix + "health", dds.location);
+    for (const DdsTopicSpec& spec : dds.publish) {
+      const auto found = std::find(channel_names.begin(), channel_names.end(), spec.channel);
+      if (found == channel_names.end()) {
+        diagnostics_.error(spec.channel_location,
+                           fmt::format("dds publishes '{}', which is not a channel of this "
+                                       "graph{}",
+                                       spec.channel, did_you_mean(spec.channel, channel_names)));
+        continue;
+      }
+      ResolvedDdsTopic topic;
+      topic.channel = static_cast<int>(found - channel_names.begin());
+      topic.topic = prefix + spec.topic;
+      const std::string_view type = at(graph.channels, topic.channel).type->name;
+      const auto twin = dds::default_ros_type(type);
+      topic.profile = spec.profile.value_or(twin || !spec.ros_type.empty() ? DdsProfile::kRos2
+                                                                           : DdsProfile::kOmniflow);
+      if (topic.profile == DdsProfile::kRos2) {
+        if (!twin) {
+          diagnostics_.error(spec.profile_location,
+                             fmt::format("'{}' carries {}, which has no ROS 2 twin: publish it "
+                                         "with profile: omniflow",
+                                         spec.channel, type));
+          continue;
+        }
+        topic.ros_type = spec.ros_type.empty() ? std::string(*twin) : spec.ros_type;
+        if (!dds::is_ros_twin(type, topic.ros_type)) {
+          std::vector<std::string> choices;
+          for (const auto& row : dds::kRosTwins) {
+            if (row.omniflow_type == type) choices.emplace_back(row.ros_type);
+          }
+          diagnostics_.error(
+              spec.profile_location,
+              fmt::format("'{}' ({}) cannot be published as {}; it can be: {}", spec.channel, type,
+                          topic.ros_type, fmt::join(choices, ", ")));
+          continue;
+        }
+      } else if (!spec.ros_type.empty()) {
+        diagnostics_.error(spec.profile_location,
+                           "ros_type is for profile ros2; the omniflow profile publishes the "
+                           "channel's own type");
+        continue;
+      }
+      if (spec.rate_hz > 0.0) {
+        topic.min_interval_ns = static_cast<std::int64_t>(std::llround(1e9 / spec.rate_hz));
+      }
+      const bool latched = dds::is_latched_by_default(type);
+      topic.reliability =
+          spec.reliability.value_or(latched || spec.durability == DdsDurability::kTransientLocal
+                                        ? DdsReliability::kReliable
+                                        : DdsReliability::kBestEffort);
+      topic.durability = spec.durability.value_or(
+          latched && topic.reliability == DdsReliability::kReliable ? DdsDurability::kTransientLocal
+                                                                    : DdsDurability::kVolatile);
+      topic.depth = spec.depth > 0 ? spec.depth : 1;
+      topic.queue_bytes = spec.queue_bytes > 0
+                              ? spec.queue_bytes
+                              : (dds::is_bulk(type) ? std::size_t{32} << 20 : std::size_t{1} << 20);
+      if (auto [it, fresh] = seen.emplace(topic.topic, spec.topic_location); !fresh) {
+        diagnostics_.error(spec.topic_location,
+                           fmt::format("topic '{}' is published twice (also at line {})",
+                                       topic.topic, it->second.line));
+        continue;
+      }
+      graph.dds_topics.push_back(std::move(topic));
+    }
   }
 
   /// Nodes in execution order, one channel per output port (in node order, then port order).

@@ -249,6 +249,10 @@ class Scheduler::Context final : public ConfigureContext {
   std::int64_t deadline_ns() const override {
     return node_.spec->deadline_ticks * scheduler_.graph_.base_period_ns;
   }
+  GraphDdsSettings dds() const override {
+    const DdsSpec& dds = scheduler_.graph_.spec.dds;
+    return {dds.enabled, dds.domain_id, dds.robot_namespace, dds.config.native()};
+  }
 
  protected:
   const InputBinding* bind_input(std::string_view port, std::string_view type) override {

@@ -19,7 +19,10 @@ namespace mission = omniflow::mission;
 
 constexpr omniflow::ParamDecl kParams[] = {
     {"goals", ParamType::kPath, "", nullptr, 0, 0, nullptr,
-     "YAML goal list: goals: [{name, x_m, z_m, theta_rad}]"},
+     "YAML goal list: goals: [{name, x_m, z_m, theta_rad}] (may be empty, goals: [], when goals "
+     "come from `remote`)"},
+    {"finish_when_done", ParamType::kBool, "", "true", 0, 0, nullptr,
+     "End the run once the last goal is done; false: wait for more (remote goals)"},
     {"goal_timeout_s", ParamType::kDouble, "s", "300.0", 0.1, 1e9, nullptr,
      "A goal not reached within this long is given up"},
     {"max_replans", ParamType::kInt, "", "10", 0, 1e6, nullptr,
@@ -56,11 +59,26 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"drive_status", PortDirection::kInput, omniflow::DriveStatus::kTypeName, false,
      "The drives' link (omni_drive): safe stops are reported, and one that lasts gives the goal "
      "up"},
+    {"remote", PortDirection::kInput, omniflow::RemoteCommand::kTypeName, false,
+     "Remote commands (remote_commands): a goal goes first (the active one is superseded), "
+     "cancel gives the active goal up"},
     {"goal", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
      "Current goal, world frame; header.sequence_number numbers each request"},
 };
 
-enum class Outcome { kPending, kReached, kUnreachable, kTimedOut, kTooManyReplans, kDrivesStopped };
+enum class Outcome {
+  kPending,
+  kReached,
+  kUnreachable,
+  kTimedOut,
+  kTooManyReplans,
+  kDrivesStopped,
+  kCancelled,   ///< a remote cancel: not a failure
+  kSuperseded,  ///< a remote goal took its place: not a failure
+};
+
+/// Remote goals the mission makes room for up front (tick() must not allocate).
+constexpr std::size_t kRemoteGoalCapacity = 256;
 
 std::string_view to_string(Outcome outcome) {
   switch (outcome) {
@@ -76,6 +94,10 @@ std::string_view to_string(Outcome outcome) {
       return "too many re-plans";
     case Outcome::kDrivesStopped:
       return "the drives stayed in safe stop";
+    case Outcome::kCancelled:
+      return "cancelled (remote)";
+    case Outcome::kSuperseded:
+      return "superseded by a remote goal";
   }
   return "?";
 }
@@ -108,11 +130,21 @@ class Mission final : public omniflow::Node {
   omniflow::Status configure(omniflow::ConfigureContext& context) override {
     const auto& p = context.params();
     try {
-      goals_ = mission::load_goals(p.get_path("goals"));
+      goals_ = mission::load_goals(p.get_path("goals"), /*allow_empty=*/true);
     } catch (const std::runtime_error& e) {
       return omniflow::Status::error(e.what());
     }
+    finish_when_done_ = p.get_bool("finish_when_done");
+    if (goals_.empty() && finish_when_done_) {
+      return omniflow::Status::error(fmt::format(
+          "{}: the goal list is empty; with finish_when_done: true the mission would be over "
+          "before it began (set it false to take goals from `remote`)",
+          p.get_path("goals")));
+    }
+    goals_.reserve(goals_.size() + kRemoteGoalCapacity);
     results_.assign(goals_.size(), {});
+    results_.reserve(goals_.capacity());
+    remote_in_ = context.input<omniflow::RemoteCommand>("remote");
     timeout_ns_ = static_cast<std::int64_t>(p.get_double("goal_timeout_s") * 1e9);
     max_replans_ = static_cast<std::uint32_t>(p.get_int("max_replans"));
     report_png_ = p.get_string("report_png");
@@ -145,6 +177,10 @@ class Mission final : public omniflow::Node {
     if (estimate == nullptr) return omniflow::Status::ok();  // wait for localisation
     if (path_in_.fresh()) take_path(*path_in_.get());
     record(*estimate);
+    if (remote_in_.fresh()) {
+      if (const omniflow::Status s = take_remote(*remote_in_.get()); !s.is_ok() || s.is_finished())
+        return s;
+    }
     const bool drives_stopped = watch_drives();
     if (current_ == goals_.size()) return omniflow::Status::ok();
     if (drives_stopped && requested_) return finish_goal(Outcome::kDrivesStopped);
@@ -241,6 +277,30 @@ class Mission final : public omniflow::Node {
     return now_ns_ - safe_stop_since_ns_ > drive_stop_timeout_ns_;
   }
 
+  /// A remote goal goes in front of the list; a cancel ends the active goal. The controller
+  /// reads the same commands (its stop, resume and cancel).
+  omniflow::Status take_remote(const omniflow::RemoteCommand& command) {
+    const bool active = current_ < goals_.size() && requested_;
+    if (command.kind == omniflow::RemoteCommandKind::kCancel) {
+      if (!active) return omniflow::Status::ok();
+      return finish_goal(Outcome::kCancelled);
+    }
+    if (command.kind != omniflow::RemoteCommandKind::kGoal) return omniflow::Status::ok();
+    if (goals_.size() == goals_.capacity()) {
+      ++remote_goals_refused_;  // said in the report; the reserve is kRemoteGoalCapacity
+      return omniflow::Status::ok();
+    }
+    ++remote_goals_;
+    // Short enough for the string's own buffer: inserting it does not allocate.
+    mission::Goal goal{fmt::format("remote {}", remote_goals_ % 100000), command.x_m, command.z_m,
+                       command.theta_rad};
+    const std::size_t at = active ? current_ + 1 : current_;
+    goals_.insert(goals_.begin() + static_cast<std::ptrdiff_t>(at), std::move(goal));
+    results_.insert(results_.begin() + static_cast<std::ptrdiff_t>(at), Result{});
+    if (active) return finish_goal(Outcome::kSuperseded);
+    return omniflow::Status::ok();
+  }
+
   void request(const omniflow::TickContext& context, bool replan) {
     if (!replan) {
       results_[current_].started_ns = now_ns_;
@@ -271,7 +331,7 @@ class Mission final : public omniflow::Node {
     requested_ = false;
     if (outcome == Outcome::kDrivesStopped)
       safe_stop_since_ns_ = now_ns_;  // the next goal waits too
-    if (current_ < goals_.size()) return omniflow::Status::ok();
+    if (current_ < goals_.size() || !finish_when_done_) return omniflow::Status::ok();
     return omniflow::Status::finished(fmt::format("mission over, {}", reached_summary()));
   }
 
@@ -282,8 +342,12 @@ class Mission final : public omniflow::Node {
       if (r.outcome != Outcome::kReached) continue;
       ++(r.collisions == 0 ? clean : collided);
     }
-    return fmt::format("{} of {} goals reached{}", clean, goals_.size(),
-                       collided > 0 ? fmt::format(", {} more after a collision", collided) : "");
+    return fmt::format("{} of {} goals reached{}{}", clean, goals_.size(),
+                       collided > 0 ? fmt::format(", {} more after a collision", collided) : "",
+                       remote_goals_refused_ > 0
+                           ? fmt::format(", {} remote goal(s) refused (more than {} in one run)",
+                                         remote_goals_refused_, kRemoteGoalCapacity)
+                           : "");
   }
 
   void take_path(const omniflow::Path& path) {
@@ -448,6 +512,10 @@ class Mission final : public omniflow::Node {
   omniflow::OccupancyGrid grid_, reference_;
   double sight_range_m_ = 3.0;
   bool failure_exit_ = true;
+  bool finish_when_done_ = true;
+  std::uint32_t remote_goals_ = 0;
+  std::uint32_t remote_goals_refused_ = 0;
+  omniflow::Input<omniflow::RemoteCommand> remote_in_;
   std::int64_t drive_stop_timeout_ns_ = 0;
   std::int64_t safe_stop_since_ns_ = -1;
   omniflow::DriveStatus drives_;

@@ -46,7 +46,7 @@ double TrackingError::rmse_track() const {
   return samples_ ? std::sqrt((sum_x_ + sum_z_) / static_cast<double>(samples_)) : 0.0;
 }
 
-std::vector<Goal> load_goals(const std::filesystem::path& file) {
+std::vector<Goal> load_goals(const std::filesystem::path& file, bool allow_empty) {
   auto where = [&](const YAML::Node& node) {
     const YAML::Mark mark = node.Mark();
     return mark.line >= 0 ? fmt::format("{}:{}:{}", file.string(), mark.line + 1, mark.column + 1)
@@ -54,7 +54,7 @@ std::vector<Goal> load_goals(const std::filesystem::path& file) {
   };
   const YAML::Node root = drivers::load_yaml_file(file, "goal list");
   const YAML::Node goals = root.IsMap() ? root["goals"] : YAML::Node();
-  if (!goals || !goals.IsSequence() || goals.size() == 0) {
+  if (!goals || !goals.IsSequence() || (goals.size() == 0 && !allow_empty)) {
     throw std::runtime_error(
         fmt::format("{}: expected 'goals:' with a list of at least one goal", where(root)));
   }

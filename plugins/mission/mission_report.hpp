@@ -56,7 +56,7 @@ struct Goal {
 
 /// Reads the goal list `goals: [{name, x_m, z_m, theta_rad}, ...]`. Throws std::runtime_error
 /// naming the file, line and cause.
-std::vector<Goal> load_goals(const std::filesystem::path& file);
+std::vector<Goal> load_goals(const std::filesystem::path& file, bool allow_empty = false);
 
 /// A built map against the true one: the paper's Table I (the extents of eq. 5 over the blocked
 /// cells, length along x, width along z, their errors and the error of their ratio) and the

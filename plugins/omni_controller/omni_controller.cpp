@@ -53,6 +53,9 @@ constexpr omniflow::PortDecl kPorts[] = {
      "Estimated pose, world frame"},
     {"grid", PortDirection::kInput, omniflow::OccupancyGrid::kTypeName, false,
      "Map updates: a path through a newly blocked cell is re-planned"},
+    {"remote", PortDirection::kInput, omniflow::RemoteCommand::kTypeName, false,
+     "Remote commands (remote_commands): stop zeroes the wheels in this tick and holds them "
+     "until resume; cancel drops the path"},
     {"command", PortDirection::kOutput, omniflow::WheelCommand::kTypeName, false,
      "Wheel speeds phi'_1..3 (eq. 6), rad/s"},
     {"twist", PortDirection::kOutput, omniflow::PlanarTwist::kTypeName, false,
@@ -102,6 +105,7 @@ class OmniController final : public omniflow::Node {
     path_in_ = context.input<omniflow::Path>("path");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
+    remote_in_ = context.input<omniflow::RemoteCommand>("remote");
     command_out_ = context.output<omniflow::WheelCommand>("command");
     twist_out_ = context.output<omniflow::PlanarTwist>("twist");
     status_out_ = context.output<omniflow::TrackingStatus>("status");
@@ -124,10 +128,30 @@ class OmniController final : public omniflow::Node {
         tracker.remaining_path_blocked(*grid_in_.get(), pose->x_m, pose->z_m)) {
       tracker.request_replan();
     }
+    if (remote_in_.fresh()) {
+      switch (remote_in_.get()->kind) {
+        case omniflow::RemoteCommandKind::kStop:
+          stopped_ = true;
+          break;
+        case omniflow::RemoteCommandKind::kResume:
+          stopped_ = false;
+          break;
+        case omniflow::RemoteCommandKind::kCancel:
+          tracker.cancel();
+          break;
+        default:  // a goal reaches the tracker as a path; it does not undo a stop
+          break;
+      }
+    }
     omniflow::control::TrackerCommand command;
-    if (pose != nullptr) command = tracker.update(pose->x_m, pose->z_m, pose->theta_rad);
-    command.state = tracker.state();
-    command.twist = acceleration_limit_->limit(command.twist);
+    if (stopped_) {
+      // Zero now, past the slew limit: a stop is a stop. The limiter restarts from rest.
+      command.state = omniflow::TrackingState::kStopped;
+    } else {
+      if (pose != nullptr) command = tracker.update(pose->x_m, pose->z_m, pose->theta_rad);
+      command.state = tracker.state();
+      command.twist = acceleration_limit_->limit(command.twist);
+    }
 
     omniflow::WheelVector wheels = kinematics_->wheel_speeds(command.twist);
     // One factor for all three wheels keeps the direction of motion (and turn) as planned.
@@ -162,6 +186,8 @@ class OmniController final : public omniflow::Node {
   std::optional<omniflow::control::AccelerationLimit> acceleration_limit_;
   double max_wheel_speed_ = 20.0;
   std::uint32_t path_sequence_ = 0;
+  bool stopped_ = false;
+  omniflow::Input<omniflow::RemoteCommand> remote_in_;
   omniflow::Input<omniflow::Path> path_in_;
   omniflow::Input<omniflow::PlanarPose> pose_in_;
   omniflow::Input<omniflow::OccupancyGrid> grid_in_;

@@ -25,6 +25,12 @@ void PathTracker::set_no_path() {
   state_ = TrackingState::kNoPath;
 }
 
+void PathTracker::cancel() {
+  path_.clear();
+  index_ = 0;
+  state_ = TrackingState::kIdle;
+}
+
 void PathTracker::request_replan() {
   if (state_ == TrackingState::kReplanRequested) return;
   state_ = TrackingState::kReplanRequested;

@@ -62,6 +62,8 @@ class PathTracker final {
   void set_no_path();
   /// Stand still and wait for a new path.
   void request_replan();
+  /// Drop the path and stand still, idle (a remote cancel): no re-plan is asked for.
+  void cancel();
   /// True if a remaining waypoint lies in a blocked cell of `grid`, or, with path_clearance_m,
   /// if a disc of that radius about it overlaps one. A cell that the disc about the robot
   /// itself, at (x_m, z_m), already overlaps does not count: the robot is against it, and a new

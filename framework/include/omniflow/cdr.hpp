@@ -35,6 +35,9 @@ template <class T>
 struct IsVector<std::vector<T>> : std::true_type {};
 
 template <class T>
+inline constexpr bool kIsString = std::is_same_v<T, std::string>;
+
+template <class T>
 using Wire = std::conditional_t<std::is_enum_v<T>, std::underlying_type<T>, std::type_identity<T>>;
 template <class T>
 using WireType = typename Wire<T>::type;
@@ -50,6 +53,8 @@ template <class Sink, class T>
 void walk(Sink& sink, const T& value) {
   if constexpr (std::is_arithmetic_v<T> || std::is_enum_v<T>) {
     sink.primitive(sizeof(WireType<T>), &value, sizeof(T));
+  } else if constexpr (kIsString<T>) {
+    sink.string(value);
   } else if constexpr (Visitable<T>) {
     value.visit([&](std::string_view, const auto& field) { walk(sink, field); });
   } else if constexpr (IsArray<T>::value) {
@@ -85,6 +90,7 @@ struct Sizer {
   void sequence_length(const V&) {
     offset = align(offset, 4) + 4;
   }
+  void string(const std::string& text) { offset = align(offset, 4) + 4 + text.size() + 1; }
 };
 
 struct Writer {
@@ -108,6 +114,13 @@ struct Writer {
   void sequence_length(const V& vector) {
     const auto count = static_cast<std::uint32_t>(vector.size());
     primitive(4, &count, 4);
+  }
+  /// CDR string: its length counting the terminating NUL, the characters, the NUL.
+  void string(const std::string& text) {
+    const auto length = static_cast<std::uint32_t>(text.size() + 1);
+    primitive(4, &length, 4);
+    std::memcpy(out + offset, text.c_str(), text.size() + 1);
+    offset += text.size() + 1;
   }
 };
 
@@ -140,6 +153,18 @@ struct Reader {
                                " elements is longer than the data");
     }
     const_cast<V&>(vector).resize(count);
+  }
+  void string(const std::string& text) {
+    std::uint32_t length = 0;
+    take(4, &length, 4);
+    if (length == 0 || length > in.size() - offset) {
+      throw std::runtime_error("CDR string of " + std::to_string(length) +
+                               " bytes does not fit the data (or lacks its NUL)");
+    }
+    if (in[offset + length - 1] != 0) throw std::runtime_error("CDR string without its NUL");
+    const_cast<std::string&>(text).assign(reinterpret_cast<const char*>(in.data() + offset),
+                                          length - 1);
+    offset += length;
   }
 };
 
@@ -203,6 +228,7 @@ std::string idl_primitive() {
   if constexpr (std::is_same_v<W, double>) return "double";
   if constexpr (std::is_same_v<W, float>) return "float";
   if constexpr (std::is_same_v<W, bool>) return "boolean";
+  if constexpr (std::is_same_v<W, char>) return "char";
   if constexpr (std::is_integral_v<W>) {
     return std::string(std::is_signed_v<W> ? "int" : "uint") + std::to_string(8 * sizeof(W));
   }
@@ -229,6 +255,8 @@ class IdlWriter {
   std::string type_of() {
     if constexpr (std::is_arithmetic_v<F> || std::is_enum_v<F>) {
       return idl_primitive<F>();
+    } else if constexpr (kIsString<F>) {
+      return "string";
     } else if constexpr (Visitable<F>) {
       add_struct<F>();  // nested types come first in the text
       return std::string(idl_name<F>());

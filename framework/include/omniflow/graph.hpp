@@ -82,6 +82,41 @@ struct ConnectionSpec {
   SourceLocation location;
 };
 
+enum class DdsProfile { kRos2, kOmniflow };
+enum class DdsReliability { kBestEffort, kReliable };
+enum class DdsDurability { kVolatile, kTransientLocal };
+
+/// One channel published on DDS (docs/dds.md). Unset fields take the defaults of the channel's
+/// type (omniflow/dds_profile.hpp), decided when the graph is resolved.
+struct DdsTopicSpec {
+  std::string channel;  ///< "node.port"
+  std::string topic;    ///< Relative ROS name under the robot's namespace: "odom", "map"
+  std::optional<DdsProfile> profile;
+  std::string ros_type;  ///< "nav_msgs/msg/Odometry"; empty: the type's default twin
+  double rate_hz = 0.0;  ///< At most this many samples per logical second; 0: every message
+  std::optional<DdsReliability> reliability;
+  std::optional<DdsDurability> durability;
+  int depth = 0;                ///< History keep-last depth; 0: the default (1)
+  std::size_t queue_bytes = 0;  ///< Bytes queued between the tick and the publisher; 0: default
+  SourceLocation location;
+  SourceLocation channel_location;
+  SourceLocation topic_location;
+  SourceLocation profile_location;
+};
+
+/// The graph file's `dds:` section: where the robot's state goes and how remote monitors reach
+/// it. Absent: nothing is published.
+struct DdsSpec {
+  bool enabled = false;
+  std::uint32_t domain_id = 0;
+  std::string robot_namespace;   ///< "robot1": topics rt/robot1/<topic>; empty: rt/<topic>
+  std::filesystem::path config;  ///< Cyclone DDS XML; empty: CYCLONEDDS_URI, else Cyclone's
+  double health_rate_hz = 1.0;   ///< NodeHealth of every node on <namespace>/health; 0: off
+  std::vector<DdsTopicSpec> publish;
+  SourceLocation location;
+  SourceLocation namespace_location;
+};
+
 /// A graph file as written, before any plugin is consulted.
 struct GraphSpec {
   std::filesystem::path file;
@@ -89,6 +124,7 @@ struct GraphSpec {
   SchedulerSettings scheduler;
   std::vector<NodeSpec> nodes;
   std::vector<ConnectionSpec> connections;
+  DdsSpec dds;
 };
 
 /// Parses a graph file. Returns nothing only when the file is unreadable or not YAML; otherwise
@@ -145,13 +181,27 @@ struct ResolvedChannel {
   std::vector<ChannelReader> readers;
 };
 
+/// A DdsTopicSpec with its defaults applied and its channel found.
+struct ResolvedDdsTopic {
+  int channel = -1;
+  std::string topic;  ///< Full DDS topic name: "rt/robot1/odom"
+  DdsProfile profile = DdsProfile::kOmniflow;
+  std::string ros_type;  ///< "nav_msgs/msg/Odometry" in the ROS 2 profile, else empty
+  std::int64_t min_interval_ns = 0;
+  DdsReliability reliability = DdsReliability::kBestEffort;
+  DdsDurability durability = DdsDurability::kVolatile;
+  int depth = 1;
+  std::size_t queue_bytes = 0;
+};
+
 /// A checked graph. nodes are in execution order: the order nodes released at one instant run.
 struct ResolvedGraph {
   GraphSpec spec;
   std::vector<ResolvedNode> nodes;
   std::vector<ResolvedChannel> channels;
   std::int64_t base_period_ns = 0;
-  std::int64_t duration_ticks = 0;  ///< 0: unlimited.
+  std::int64_t duration_ticks = 0;           ///< 0: unlimited.
+  std::vector<ResolvedDdsTopic> dds_topics;  ///< In the order of spec.dds.publish.
 
   std::string channel_name(int channel) const;  ///< "node.port"
   int find_node(std::string_view name) const;

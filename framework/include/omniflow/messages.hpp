@@ -310,6 +310,7 @@ enum class TrackingState : std::uint8_t {
   kGoalReached = 3,      ///< Inside radius r of the last waypoint; wheels stopped.
   kReplanRequested = 4,  ///< The path is blocked or the robot strayed; waiting for a new one.
   kNoPath = 5,           ///< The planner answered with a status other than valid.
+  kStopped = 6,          ///< Held at zero by a remote stop until a resume; the path is kept.
 };
 
 /// Progress of the path tracker, for the mission and for monitoring.
@@ -384,13 +385,15 @@ enum class NodeState : std::uint8_t {
   kFailed = 4,
 };
 
-/// Health and timing of one node, as the scheduler sees it.
+/// Health and timing of one node, as the scheduler sees it: what a remote monitor shows.
 struct NodeHealth {
   static constexpr std::string_view kTypeName = "omniflow.NodeHealth";
   Header header;
-  std::uint32_t node_index = 0;
+  std::uint32_t node_index = 0;  ///< In execution order.
+  std::string node_name;         ///< As in the graph file.
   NodeState state = NodeState::kUnconfigured;
   std::uint64_t ticks = 0;
+  double rate_hz = 0.0;  ///< Ticks per second of wall time since the previous NodeHealth.
   std::uint64_t deadline_misses = 0;
   std::uint64_t skipped_releases = 0;
   std::int64_t execution_p50_ns = 0;
@@ -401,8 +404,10 @@ struct NodeHealth {
   void visit(Visitor&& v) const {
     v("header", header);
     v("node_index", node_index);
+    v("node_name", node_name);
     v("state", state);
     v("ticks", ticks);
+    v("rate_hz", rate_hz);
     v("deadline_misses", deadline_misses);
     v("skipped_releases", skipped_releases);
     v("execution_p50_ns", execution_p50_ns);
@@ -514,6 +519,82 @@ struct DriveStatus {
   }
 };
 
+/// What an operator asks of a robot from afar (docs/dds.md, remote commands).
+enum class RemoteCommandKind : std::uint8_t {
+  kNone = 0,
+  kGoal = 1,    ///< Go to (x_m, z_m, theta_rad): the active goal gives way to it.
+  kCancel = 2,  ///< Give the active goal up; the robot stops where it is.
+  kStop = 3,    ///< Wheels to zero at once, path kept, until kResume.
+  kResume = 4,
+};
+
+/// A remote command that passed validation, entering the graph at the tick of header.stamp_ns
+/// (remote_commands is a source: replay feeds these from the log).
+struct RemoteCommand {
+  static constexpr std::string_view kTypeName = "omniflow.RemoteCommand";
+  Header header;                 ///< frame = kWorld; sequence_number counts commands from 1.
+  std::uint32_t request_id = 0;  ///< The sender's id, answered in CommandStatus.
+  RemoteCommandKind kind = RemoteCommandKind::kNone;
+  double x_m = 0.0;  ///< kGoal only, world frame
+  double z_m = 0.0;
+  double theta_rad = 0.0;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("request_id", request_id);
+    v("kind", kind);
+    v("x_m", x_m);
+    v("z_m", z_m);
+    v("theta_rad", theta_rad);
+  }
+};
+
+/// A command as `omniflow monitor` sends it on DDS (rt/<namespace>/command). Never a port type:
+/// remote_commands validates it into a RemoteCommand.
+struct RemoteRequest {
+  static constexpr std::string_view kTypeName = "omniflow.RemoteRequest";
+  Header header;      ///< stamp_ns: the sender's CLOCK_REALTIME (stale ones are refused)
+  std::string robot;  ///< The namespace it is meant for; another robot's is refused
+  std::uint32_t request_id = 0;
+  RemoteCommandKind kind = RemoteCommandKind::kNone;
+  double x_m = 0.0;
+  double z_m = 0.0;
+  double theta_rad = 0.0;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("robot", robot);
+    v("request_id", request_id);
+    v("kind", kind);
+    v("x_m", x_m);
+    v("z_m", z_m);
+    v("theta_rad", theta_rad);
+  }
+};
+
+/// The answer to every remote command (rt/<namespace>/command_status): accepted, or why not.
+struct CommandStatus {
+  static constexpr std::string_view kTypeName = "omniflow.CommandStatus";
+  Header header;  ///< stamp_ns: the robot's logical time of the answer
+  std::string robot;
+  std::uint32_t request_id = 0;  ///< goal_pose commands: the count of goal_pose samples, from 1
+  RemoteCommandKind kind = RemoteCommandKind::kNone;
+  bool accepted = false;
+  std::string reason;  ///< "accepted", or the refusal in words
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("robot", robot);
+    v("request_id", request_id);
+    v("kind", kind);
+    v("accepted", accepted);
+    v("reason", reason);
+  }
+};
+
 template <class... Types>
 struct TypeList {};
 
@@ -522,6 +603,6 @@ struct TypeList {};
 using MessageTypes =
     TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds, WheelCommand, PointSet,
              OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth, VisualOdometryStatus,
-             CanFrames, DriveStatus>;
+             CanFrames, DriveStatus, RemoteCommand, RemoteRequest, CommandStatus>;
 
 }  // namespace omniflow

@@ -53,7 +53,7 @@
 namespace omniflow {
 
 /// Bumped whenever PluginDescriptor, Node, or the port binding layout changes incompatibly.
-inline constexpr std::uint32_t kPluginAbiVersion = 2;
+inline constexpr std::uint32_t kPluginAbiVersion = 3;
 inline constexpr const char* kPluginEntrySymbol = "omniflow_plugin_descriptor";
 
 /// kPath names an existing regular file, kDirectory an existing directory (both relative to the
@@ -214,6 +214,15 @@ class Output final {
 
 /// Given to configure(). Port binding checks the name and the C++ type against the declaration
 /// and throws std::invalid_argument on a mismatch (reported as a configure failure).
+/// The graph's `dds:` section as a node sees it: the robot's one namespace and domain, for the
+/// nodes that talk to DDS themselves (remote_commands), so that nothing repeats them.
+struct GraphDdsSettings {
+  bool enabled = false;
+  std::uint32_t domain_id = 0;
+  std::string_view robot_namespace;  ///< "" for none
+  std::string_view config_file;      ///< Cyclone XML, absolute; "" for CYCLONEDDS_URI
+};
+
 class ConfigureContext {
  public:
   virtual ~ConfigureContext() = default;
@@ -225,6 +234,7 @@ class ConfigureContext {
   virtual std::int64_t period_ns() const = 0;
   /// Time from release to the instant outputs become visible, in ns (0 for a synchronous node).
   virtual std::int64_t deadline_ns() const = 0;
+  virtual GraphDdsSettings dds() const = 0;
 
   template <class T>
   Input<T> input(std::string_view port) {

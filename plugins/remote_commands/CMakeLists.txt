@@ -1,0 +1,2 @@
+omniflow_add_plugin(remote_commands SOURCES remote_commands.cpp LIBRARIES omniflow_dds_core)
+omniflow_add_plugin_test(test_command_validation SOURCES test_command_validation.cpp)

@@ -1,0 +1,277 @@
+// omniflow's DDS layer without a network: the compiled type table against messages.hpp and the
+// ROS 2 twins, our CDR against Cyclone's for every type (so the one visit() list per type is
+// what goes on the wire), the ROS 2 conversions' frames and covariances, and the publisher's
+// ring.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <numbers>
+#include <string>
+#include <type_traits>
+
+#include "omniflow/cdr.hpp"
+#include "omniflow/dds/dds.hpp"
+#include "omniflow/dds/publisher.hpp"
+#include "omniflow/dds/reader.hpp"
+#include "omniflow/dds/ros2_conversions.hpp"
+#include "omniflow/dds_profile.hpp"
+#include "omniflow/message_types.hpp"
+
+namespace dds = omniflow::dds;
+namespace ros2 = omniflow::ros2;
+
+namespace {
+
+template <class T>
+struct IsArray : std::false_type {};
+template <class T, std::size_t N>
+struct IsArray<std::array<T, N>> : std::true_type {};
+template <class T>
+struct IsVector : std::false_type {};
+template <class T>
+struct IsVector<std::vector<T>> : std::true_type {};
+
+/// Gives every field a distinct value (sequences get `n` elements), so that a layout that
+/// swaps, drops or misaligns a field shows in the bytes.
+struct Filler {
+  int counter = 1;
+  std::size_t n = 3;
+  template <class T>
+  void fill(T& value) {
+    if constexpr (std::is_same_v<T, bool>) {
+      value = (counter++ % 2) == 1;
+    } else if constexpr (std::is_enum_v<T>) {
+      value = static_cast<T>(counter++ % 3);
+    } else if constexpr (std::is_floating_point_v<T>) {
+      value = static_cast<T>(counter++) * T(1.25);
+    } else if constexpr (std::is_integral_v<T>) {
+      value = static_cast<T>(counter++);
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      value = "field " + std::to_string(counter++);
+    } else if constexpr (IsArray<T>::value) {
+      for (auto& element : value)
+        fill(element);
+    } else if constexpr (IsVector<T>::value) {
+      value.resize(n);
+      for (auto& element : value)
+        fill(element);
+    } else {
+      value.visit([&](std::string_view, const auto& field) {
+        fill(const_cast<std::remove_cvref_t<decltype(field)>&>(field));
+      });
+    }
+  }
+};
+
+/// Our bytes -> Cyclone's sample -> Cyclone's bytes: they must be ours, byte for byte.
+template <class T>
+void check_round_trip(const T& message, std::string_view dds_type) {
+  INFO("type " << dds_type);
+  const dds_topic_descriptor_t* descriptor = dds::find_descriptor(dds_type);
+  REQUIRE(descriptor != nullptr);
+  const std::vector<std::uint8_t> ours = omniflow::cdr::serialize(message);
+  dds::Sample sample(*descriptor);
+  sample.from_cdr(ours);
+  const std::vector<std::uint8_t> theirs = sample.to_cdr();
+  CHECK(theirs == ours);
+  T back{};
+  omniflow::cdr::deserialize(theirs, back);
+  CHECK(omniflow::cdr::serialize(back) == ours);
+}
+
+template <class... Types>
+void round_trip_all(omniflow::TypeList<Types...>) {
+  (
+      [] {
+        for (std::size_t n : {0, 1, 5}) {
+          Types message{};
+          Filler filler;
+          filler.n = n;
+          filler.fill(message);
+          check_round_trip(message, omniflow::cdr::idl_type_name<Types>());
+        }
+      }(),
+      ...);
+}
+
+}  // namespace
+
+TEST_CASE("every omniflow message type has its compiled DDS type") {
+  for (const auto& type : omniflow::message_types()) {
+    INFO(type.name);
+    const dds_topic_descriptor_t* d = dds::find_descriptor(type.idl_type_name());
+    REQUIRE(d != nullptr);
+    CHECK(std::string(d->m_typename) == type.idl_type_name());
+  }
+}
+
+TEST_CASE(
+    "every ROS 2 twin has a converter and a compiled type, named as rmw_cyclonedds names it") {
+  for (const auto& twin : dds::kRosTwins) {
+    INFO(twin.omniflow_type << " -> " << twin.ros_type);
+    CHECK(omniflow::find_message_type(twin.omniflow_type) != nullptr);
+    CHECK(dds::has_ros_converter(twin.omniflow_type, twin.ros_type));
+    const std::string dds_name = dds::dds_type_name_of_ros(twin.ros_type);
+    CHECK(dds::find_descriptor(dds_name) != nullptr);
+    CHECK(dds::ros_type_of_dds_name(dds_name) == twin.ros_type);
+  }
+  CHECK(dds::dds_type_name_of_ros("nav_msgs/msg/Odometry") == "nav_msgs::msg::dds_::Odometry_");
+  CHECK(dds::ros_type_of_dds_name("omniflow::FilterState").empty());
+  CHECK(dds::dds_type_name_of_ros("Odometry").empty());
+}
+
+TEST_CASE("our CDR is Cyclone's, byte for byte, for every omniflow type") {
+  round_trip_all(omniflow::MessageTypes{});
+}
+
+TEST_CASE("our CDR is Cyclone's for every ROS 2 message we publish or read") {
+  auto check = [](auto message) {
+    Filler filler;
+    filler.fill(message);
+    check_round_trip(message, std::remove_cvref_t<decltype(message)>::kIdlName);
+  };
+  check(ros2::PoseStamped{});
+  check(ros2::PoseWithCovarianceStamped{});
+  check(ros2::Odometry{});
+  check(ros2::OccupancyGrid{});
+  check(ros2::Path{});
+  check(ros2::Image{});
+  check(ros2::JointState{});
+}
+
+TEST_CASE("bytes that do not match the type are refused, not written") {
+  omniflow::FilterState state;
+  auto bytes = omniflow::cdr::serialize(state);
+  dds::Sample sample(*dds::find_descriptor("omniflow::FilterState"));
+  bytes.resize(bytes.size() - 9);
+  CHECK_THROWS_AS(sample.from_cdr(bytes), dds::DdsError);
+  CHECK_THROWS_AS(sample.from_cdr(std::vector<std::uint8_t>{0, 0, 0, 0}), dds::DdsError);
+  // A sequence longer than the data.
+  omniflow::OccupancyGrid grid;
+  grid.cells.assign(10, 0);
+  auto grid_bytes = omniflow::cdr::serialize(grid);
+  grid_bytes.resize(grid_bytes.size() - 5);
+  dds::Sample grid_sample(*dds::find_descriptor("omniflow::OccupancyGrid"));
+  CHECK_THROWS_AS(grid_sample.from_cdr(grid_bytes), dds::DdsError);
+}
+
+TEST_CASE("the ROS 2 profile maps the world's (x, z, theta) to map's (x, y, yaw)") {
+  omniflow::PlanarPose pose;
+  pose.header = {1'500'000'000, 7, omniflow::Frame::kWorld};
+  pose.x_m = 3.0;
+  pose.z_m = -2.0;
+  pose.theta_rad = 2.5;
+  const ros2::PoseStamped out = dds::to_ros_pose_stamped(pose, {});
+  CHECK(out.header.frame_id == "map");
+  CHECK(out.header.stamp.sec == 1);
+  CHECK(out.header.stamp.nanosec == 500'000'000U);
+  CHECK(out.pose.position.x == 3.0);
+  CHECK(out.pose.position.y == -2.0);
+  CHECK(out.pose.position.z == 0.0);
+  const dds::Yaw yaw = dds::yaw_of(out.pose.orientation);
+  CHECK(yaw.unit);
+  CHECK(yaw.planar);
+  CHECK(yaw.yaw_rad == Approx(2.5).margin(1e-12));
+  // Negative logical time (never in a run, but the type allows it): nanosec stays in [0, 1e9).
+  const ros2::Time before = dds::ros_time(-1);
+  CHECK(before.sec == -1);
+  CHECK(before.nanosec == 999'999'999U);
+  CHECK(dds::stamp_ns_of(before) == -1);
+}
+
+TEST_CASE("a tilted or non-unit quaternion is not a ground robot's heading") {
+  CHECK_FALSE(dds::yaw_of({0.0, 0.0, 0.0, 2.0}).unit);
+  const double s = std::sin(0.1), c = std::cos(0.1);  // 0.2 rad about x
+  CHECK_FALSE(dds::yaw_of({s, 0.0, 0.0, c}).planar);
+  CHECK(dds::yaw_of({0.0, 0.0, s, c}).planar);
+  CHECK_FALSE(dds::yaw_of({0.0, 0.0, 0.0, 0.0}).unit);
+}
+
+TEST_CASE("Odometry: the twist in base_link, its covariance rotated with it") {
+  omniflow::FilterState state;
+  state.state = {1.0, 0.5, 2.0, 0.0, std::numbers::pi / 2, 0.1};  // moving along world +x
+  for (int i = 0; i < 6; ++i)
+    state.covariance[static_cast<std::size_t>(i * 6 + i)] = 0.01 * (i + 1);
+  state.covariance[1 * 6 + 3] = state.covariance[3 * 6 + 1] = 0.001;  // x', z' correlated
+  const ros2::Odometry odom = dds::to_ros_odometry(state, {});
+  CHECK(odom.child_frame_id == "base_link");
+  // Heading +z (pi/2): world +x is the robot's right, -y in base_link.
+  CHECK(odom.twist.twist.linear.x == Approx(0.0).margin(1e-12));
+  CHECK(odom.twist.twist.linear.y == Approx(-0.5));
+  CHECK(odom.twist.twist.angular.z == 0.1);
+  // Var(v_x robot) = Var(z'), Var(v_y robot) = Var(x'), their covariance negated.
+  CHECK(odom.twist.covariance[0] == Approx(0.04));
+  CHECK(odom.twist.covariance[7] == Approx(0.02));
+  CHECK(odom.twist.covariance[1] == Approx(-0.001));
+  CHECK(odom.twist.covariance[35] == Approx(0.06));
+  // The pose block: x, y (world z) and yaw.
+  CHECK(odom.pose.covariance[0] == 0.01);
+  CHECK(odom.pose.covariance[7] == 0.03);
+  CHECK(odom.pose.covariance[35] == 0.05);
+  CHECK(odom.pose.covariance[14] == 0.0);  // z: the ground fixes it
+}
+
+TEST_CASE("grid cells carry over: 0 free, 100 blocked, unknown 255 -> -1") {
+  omniflow::OccupancyGrid grid;
+  grid.width_cells = 3;
+  grid.height_cells = 2;
+  grid.resolution_m = 0.05;
+  grid.origin_x_m = -1.0;
+  grid.origin_z_m = 4.0;
+  grid.cells = {0, 100, 255, 255, 0, 100};
+  const ros2::OccupancyGrid out = dds::to_ros_occupancy_grid(grid, {});
+  CHECK(out.info.width == 3);
+  CHECK(out.info.height == 2);
+  CHECK(out.info.resolution == 0.05F);
+  CHECK(out.info.origin.position.x == -1.0);
+  CHECK(out.info.origin.position.y == 4.0);
+  CHECK(out.data == std::vector<std::int8_t>{0, 100, -1, -1, 0, 100});
+}
+
+TEST_CASE("the publisher's ring keeps every message in order across its wrap") {
+  dds::MessageRing ring(1024);
+  std::uint32_t next_in = 0, next_out = 0;
+  std::size_t refused = 0;
+  for (int round = 0; round < 500; ++round) {
+    const std::size_t size = 1 + static_cast<std::size_t>((round * 37) % 200);
+    for (int k = 0; k < 3; ++k) {
+      std::uint8_t* slot = ring.reserve(size, next_in);
+      if (slot == nullptr) {
+        ++refused;
+        break;
+      }
+      std::memset(slot, static_cast<int>(next_in & 0xFF), size);
+      ring.commit();
+      ++next_in;
+    }
+    ring.drain([&](std::int64_t time_ns, std::int64_t, std::span<const std::uint8_t> bytes) {
+      CHECK(time_ns == next_out);
+      CHECK(bytes[0] == static_cast<std::uint8_t>(next_out & 0xFF));
+      CHECK(bytes[bytes.size() - 1] == static_cast<std::uint8_t>(next_out & 0xFF));
+      ++next_out;
+    });
+  }
+  CHECK(next_out == next_in);
+  CHECK(next_in > 1000);
+  CHECK(refused < 500);
+  CHECK(ring.reserve(2000, 0) == nullptr);  // larger than the ring: never fits
+  CHECK_FALSE(ring.fits(2000));
+}
+
+TEST_CASE("monitor text: every known type renders, sequences are cut") {
+  omniflow::OccupancyGrid grid;
+  grid.cells.assign(100, 100);
+  const auto text =
+      dds::sample_to_text("omniflow::OccupancyGrid", omniflow::cdr::serialize(grid), 4);
+  REQUIRE(text);
+  CHECK(text->find("cells: [100, 100, 100, 100, ... (100 in all)]") != std::string::npos);
+  CHECK_FALSE(dds::sample_to_text("no::SuchType", omniflow::cdr::serialize(grid)));
+  // Every type `monitor echo` may meet renders, from the bytes of Cyclone's empty sample.
+  for (const auto name : dds::known_dds_types()) {
+    INFO(name);
+    const dds::Sample empty(*dds::find_descriptor(name));
+    const auto rendered = dds::sample_to_text(name, empty.to_cdr());
+    REQUIRE(rendered.has_value());
+    CHECK(rendered->find("header") != std::string::npos);
+  }
+}
