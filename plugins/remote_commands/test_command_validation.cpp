@@ -50,7 +50,8 @@ TEST_CASE("a goal must lie inside the map") {
   CHECK(check_goal_on_map(empty, 0.0, 0.0, 0.0) == Verdict::kNoMap);
 }
 
-TEST_CASE("a goal on a blocked cell or within clearance of one is refused but an unknown cell passes") {
+TEST_CASE(
+    "a goal on a blocked cell or within clearance of one is refused but an unknown cell passes") {
   const OccupancyGrid grid = small_grid();
   // Blocked cell (4, 2) spans x [1, 1.5), z [3, 3.5).
   CHECK(check_goal_on_map(grid, 1.25, 3.25, 0.0) == Verdict::kBlockedCell);
