@@ -4,6 +4,8 @@
 // ring.
 #include <catch2/catch.hpp>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <numbers>
 #include <string>
@@ -14,6 +16,7 @@
 #include "omniflow/dds/publisher.hpp"
 #include "omniflow/dds/reader.hpp"
 #include "omniflow/dds/ros2_conversions.hpp"
+#include "omniflow/dds/ros2_type_hash.hpp"
 #include "omniflow/dds_profile.hpp"
 #include "omniflow/message_types.hpp"
 
@@ -274,4 +277,64 @@ TEST_CASE("monitor text: every known type renders, sequences are cut") {
     REQUIRE(rendered.has_value());
     CHECK(rendered->find("header") != std::string::npos);
   }
+}
+
+namespace {
+/// std_msgs/msg/String, for its published hash (the simplest test vector there is).
+struct RosString {
+  static constexpr std::string_view kIdlName = "std_msgs::msg::dds_::String_";
+  std::string data;
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("data", data);
+  }
+};
+}  // namespace
+
+TEST_CASE("ROS 2 type hashes (RIHS01) are the ones ROS 2 publishes for these types") {
+  // Reference values: the hashes rosidl computes for the standard definitions (Iron and later).
+  CHECK(dds::ros2_type_hash<RosString>() ==
+        "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18");
+  CHECK(dds::ros2_type_hash<ros2::Odometry>() ==
+        "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0");
+  CHECK(dds::ros2_type_hash<ros2::Path>() ==
+        "RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b");
+  CHECK(dds::ros2_type_hash<ros2::OccupancyGrid>() ==
+        "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7");
+  CHECK(dds::ros2_type_hash<ros2::MapMetaData>() ==
+        "RIHS01_2772d4b2000ef2b35dbaeb80fd3946c1369f817fb4f75677d916d27c17d763c8");
+  // The description it is taken over, for the simplest type.
+  dds::TypeDescriptions all;
+  dds::detail::describe<RosString>(all);
+  CHECK(
+      dds::type_description_json("std_msgs/msg/String", all) ==
+      R"({"type_description": {"type_name": "std_msgs/msg/String", "fields": [{"name": "data", )"
+      R"("type": {"type_id": 17, "capacity": 0, "string_capacity": 0, "nested_type_name": ""}}]}, )"
+      R"("referenced_type_descriptions": []})");
+  CHECK(dds::ros2_type_hash_of("nav_msgs::msg::dds_::Odometry_") ==
+        dds::ros2_type_hash<ros2::Odometry>());
+  CHECK(dds::ros2_type_hash_of("omniflow::FilterState").empty());
+}
+
+TEST_CASE("a ROS 2 profile writer carries its type hash in USER_DATA, as rmw_cyclonedds does") {
+  const auto participant = dds::create_participant(
+      0, std::string(OMNIFLOW_SOURCE_DIR) + "/config/cyclonedds.xml", "test_dds");
+  const std::string topic = "rt/test_dds_" + std::to_string(getpid()) + "/odom";
+  dds::TopicWriter writer(participant.get(), topic, "nav_msgs::msg::dds_::Odometry_", {});
+  dds::TopicWriter plain(participant.get(), topic + "_state", "omniflow::FilterState", {});
+  bool seen_odom = false, seen_state = false;
+  for (int attempt = 0; attempt < 20 && !(seen_odom && seen_state); ++attempt) {
+    for (const auto& t : dds::discover_topics(participant.get(), 0.1)) {
+      if (t.topic == topic) {
+        seen_odom = true;
+        CHECK(t.type_hash == dds::ros2_type_hash<ros2::Odometry>());
+      }
+      if (t.topic == topic + "_state") {
+        seen_state = true;
+        CHECK(t.type_hash.empty());
+      }
+    }
+  }
+  CHECK(seen_odom);
+  CHECK(seen_state);
 }

@@ -10,11 +10,12 @@ idlc_generate(TARGET omniflow_dds_types
         ${PROJECT_SOURCE_DIR}/framework/idl/ros2_messages.idl
   DEFAULT_EXTENSIBILITY final)
 
-add_library(omniflow_dds_core STATIC src/dds.cpp src/reader.cpp)
+find_package(OpenSSL REQUIRED)  # SHA-256 of ROS 2's type hash (libssl-dev)
+add_library(omniflow_dds_core STATIC src/dds.cpp src/reader.cpp src/ros2_type_hash.cpp)
 target_include_directories(omniflow_dds_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(omniflow_dds_core
   PUBLIC omniflow_plugin_api CycloneDDS::ddsc fmt::fmt Threads::Threads
-  PRIVATE omniflow_dds_types omniflow_warnings)
+  PRIVATE omniflow_dds_types OpenSSL::Crypto omniflow_warnings)
 
 add_library(omniflow_dds STATIC src/publisher.cpp)
 target_link_libraries(omniflow_dds

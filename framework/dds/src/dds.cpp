@@ -1,4 +1,5 @@
 #include "omniflow/dds/dds.hpp"
+#include "omniflow/dds/ros2_type_hash.hpp"
 
 #include <algorithm>
 #include <cstring>
@@ -52,6 +53,15 @@ const dds_topic_descriptor_t* const kDescriptors[] = {
 };
 
 }  // namespace
+
+void set_ros2_type_hash(dds_qos_t* qos, std::string_view dds_type) {
+  // As rmw_cyclonedds does: "typehash=RIHS01_<hex>;" in the endpoint's USER_DATA, so that ROS 2
+  // Iron and later see the type's hash.
+  const std::string hash = ros2_type_hash_of(dds_type);
+  if (hash.empty()) return;
+  const std::string user_data = "typehash=" + hash + ";";
+  dds_qset_userdata(qos, user_data.data(), user_data.size());
+}
 
 dds_entity_t checked(dds_entity_t result, std::string_view what) {
   if (result < 0) throw DdsError(fmt::format("{}: {}", what, dds_strretcode(result)));
@@ -139,6 +149,7 @@ TopicWriter::TopicWriter(dds_entity_t participant, const std::string& topic,
   // XCDR1 only: what ROS 2 (rmw_cyclonedds) and Fast DDS 2.9 readers accept.
   const dds_data_representation_id_t xcdr1[] = {DDS_DATA_REPRESENTATION_XCDR1};
   dds_qset_data_representation(q.get(), 1, xcdr1);
+  set_ros2_type_hash(q.get(), dds_type);
   writer_ = Entity(checked(dds_create_writer(participant, topic_.get(), q.get(), nullptr),
                            fmt::format("DDS writer on {}", topic)));
   sample_ = std::make_unique<Sample>(*descriptor_);

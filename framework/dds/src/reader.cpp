@@ -172,6 +172,17 @@ std::vector<DiscoveredTopic> discover_topics(dds_entity_t participant, double wa
           participant_names.find(fmt::format("{:02x}", fmt::join(e->participant_key.v, "")));
       if (who != participant_names.end()) topic.participant = who->second;
       topic.known_type = find_descriptor(topic.type) != nullptr;
+      void* user_data = nullptr;
+      std::size_t user_data_size = 0;
+      if (dds_qget_userdata(e->qos, &user_data, &user_data_size) && user_data != nullptr) {
+        const std::string text(static_cast<const char*>(user_data), user_data_size);
+        const auto at = text.find("typehash=");
+        if (at != std::string::npos) {
+          const auto end = text.find(';', at);
+          topic.type_hash = text.substr(at + 9, end == std::string::npos ? end : end - at - 9);
+        }
+        dds_free(user_data);
+      }
       found[{topic.topic, topic.type}] = topic;
     }
     if (n > 0) dds_return_loan(reader.get(), samples, n);
@@ -199,6 +210,7 @@ TopicReader::TopicReader(dds_entity_t participant, const std::string& topic,
   dds_qset_history(qos.get(), DDS_HISTORY_KEEP_LAST, depth);
   const dds_data_representation_id_t xcdr1[] = {DDS_DATA_REPRESENTATION_XCDR1};
   dds_qset_data_representation(qos.get(), 1, xcdr1);
+  set_ros2_type_hash(qos.get(), dds_type);
   reader_ = Entity(checked(dds_create_reader(participant, topic_.get(), qos.get(), nullptr),
                            fmt::format("DDS reader on {}", topic)));
   waitset_ = Entity(checked(dds_create_waitset(participant), "DDS waitset"));

@@ -74,6 +74,10 @@ class Qos final {
 Entity create_participant(std::uint32_t domain_id, const std::filesystem::path& config,
                           std::string_view name);
 
+/// Puts ROS 2's `typehash=RIHS01_...;` for a ROS 2 type in an endpoint's USER_DATA (nothing for
+/// omniflow's types).
+void set_ros2_type_hash(dds_qos_t* qos, std::string_view dds_type);
+
 /// The compiled descriptor of a DDS type name ("nav_msgs::msg::dds_::Odometry_",
 /// "omniflow::FilterState"), or nullptr.
 const dds_topic_descriptor_t* find_descriptor(std::string_view dds_type_name);

@@ -22,6 +22,7 @@ struct DiscoveredTopic {
   int depth = 1;
   std::string participant;  ///< The writer's participant's entity name ("omniflow/robot1")
   bool known_type = false;  ///< This build can decode it
+  std::string type_hash;    ///< From USER_DATA "typehash=...;" (ROS 2 Iron and later), or ""
 };
 
 /// The writers discovered within `wait_s`, sorted by topic, one row per topic and type.
