@@ -5,17 +5,26 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <memory>
+#include <optional>
 #include <vector>
 
 #include <fmt/format.h>
 
 #include "omniflow/dds/reader.hpp"
+#include "omniflow/dds/ros2_conversions.hpp"
+#include "omniflow/dds/ros2_messages.hpp"
 #include "omniflow/messages.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 namespace omniflow::cli {
 namespace {
 
 using omniflow::RemoteCommandKind;
+namespace ros2 = omniflow::ros2;
 
 constexpr int kOk = 0;
 constexpr int kFailed = 1;  ///< No such topic, or no data within the wait
@@ -251,6 +260,304 @@ int command_remote(dds_entity_t participant, const MonitorOptions& options,
   return kFailed;
 }
 
+/// The latest sample of one topic of a robot, read at its writer's QoS; empty until there is one.
+class Latest final {
+ public:
+  Latest(dds_entity_t participant, const std::vector<dds::DiscoveredTopic>& topics,
+         const std::string& name) {
+    for (const auto& t : topics) {
+      if (t.topic != name || !t.known_type) continue;
+      type_ = t.type;
+      reader_ = std::make_unique<dds::TopicReader>(participant, name, t.type, t.reliable,
+                                                   t.transient_local, 64);
+      break;
+    }
+  }
+  /// Takes what arrived and keeps the latest; returns all of it (health: one per node).
+  std::vector<dds::ReceivedSample> update() {
+    if (!reader_) return {};
+    auto samples = reader_->take(0.0);
+    if (samples.empty()) return samples;
+    last_ = samples.back().cdr;
+    received_ns_ = samples.back().received_ns;
+    count_ += samples.size();
+    return samples;
+  }
+  bool present() const { return reader_ != nullptr; }
+  bool has_data() const { return !last_.empty(); }
+  const std::string& type() const { return type_; }
+  template <class T>
+  std::optional<T> get() const {
+    if (last_.empty()) return std::nullopt;
+    try {
+      return dds::decode<T>(last_);
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+  }
+  std::size_t count() const { return count_; }
+  std::int64_t age_ns(std::int64_t now) const { return last_.empty() ? -1 : now - received_ns_; }
+
+ private:
+  std::unique_ptr<dds::TopicReader> reader_;
+  std::string type_;
+  std::vector<std::uint8_t> last_;
+  std::int64_t received_ns_ = 0;
+  std::size_t count_ = 0;
+};
+
+std::string_view tracking_name(TrackingState state) {
+  switch (state) {
+    case TrackingState::kIdle:
+      return "idle";
+    case TrackingState::kTranslating:
+      return "translating";
+    case TrackingState::kRotating:
+      return "rotating";
+    case TrackingState::kGoalReached:
+      return "goal reached";
+    case TrackingState::kReplanRequested:
+      return "re-plan requested";
+    case TrackingState::kNoPath:
+      return "no path";
+    case TrackingState::kStopped:
+      return "STOPPED (remote)";
+  }
+  return "?";
+}
+
+std::string_view node_state_name(NodeState state) {
+  switch (state) {
+    case NodeState::kUnconfigured:
+      return "unconfigured";
+    case NodeState::kConfigured:
+      return "configured";
+    case NodeState::kRunning:
+      return "running";
+    case NodeState::kStopped:
+      return "stopped";
+    case NodeState::kFailed:
+      return "FAILED";
+  }
+  return "?";
+}
+
+/// One frame of the dashboard, from the latest samples.
+std::string dashboard_frame(const std::string& robot, Latest& odom, Latest& goal, Latest& tracking,
+                            Latest& plan, std::map<std::string, NodeHealth>& health,
+                            std::int64_t now) {
+  std::string out = fmt::format("omniflow monitor dashboard: robot '{}'\n\n", robot);
+  if (const auto o = odom.get<ros2::Odometry>()) {
+    const auto yaw = dds::yaw_of(o->pose.pose.orientation);
+    const double speed = std::hypot(o->twist.twist.linear.x, o->twist.twist.linear.y);
+    out += fmt::format(
+        "pose      x {:8.3f} m   z {:8.3f} m   theta {:7.2f} deg   (t = {:.2f} s, {:.0f} ms ago)\n"
+        "speed     {:6.3f} m/s   turn {:6.2f} deg/s   sigma(x, z) {:.3f}, {:.3f} m\n",
+        o->pose.pose.position.x, o->pose.pose.position.y, yaw.yaw_rad * 180.0 / 3.14159265358979,
+        static_cast<double>(dds::stamp_ns_of(o->header.stamp)) * 1e-9,
+        static_cast<double>(odom.age_ns(now)) * 1e-6, speed,
+        o->twist.twist.angular.z * 180.0 / 3.14159265358979, std::sqrt(o->pose.covariance[0]),
+        std::sqrt(o->pose.covariance[7]));
+  } else {
+    out += odom.present() ? "pose      (no sample yet)\n" : "pose      (no odom topic)\n";
+  }
+  if (const auto g = goal.get<ros2::PoseStamped>()) {
+    out += fmt::format("goal      x {:8.3f} m   z {:8.3f} m\n", g->pose.position.x,
+                       g->pose.position.y);
+  } else {
+    out += "goal      none\n";
+  }
+  if (const auto t = tracking.get<TrackingStatus>()) {
+    out += fmt::format(
+        "tracking  {}   waypoint {}   {:.2f} m to it   cross-track {:.3f} m   re-plans {}\n",
+        tracking_name(t->state), t->waypoint_index, t->distance_to_target_m, t->cross_track_error_m,
+        t->replan_requests);
+  }
+  if (const auto p = plan.get<ros2::Path>()) {
+    out += fmt::format("plan      {} poses\n", p->poses.size());
+  }
+  out += fmt::format("\n{:<20} {:<12} {:>10} {:>10} {:>10} {:>10} {:>8}\n", "node", "state",
+                     "rate Hz", "p50 us", "p99 us", "max us", "misses");
+  std::uint64_t misses = 0;
+  for (const auto& [index_name, h] : health) {
+    misses += h.deadline_misses;
+    out += fmt::format("{:<20} {:<12} {:>10.1f} {:>10.1f} {:>10.1f} {:>10.1f} {:>8}\n", h.node_name,
+                       node_state_name(h.state), h.rate_hz,
+                       static_cast<double>(h.execution_p50_ns) * 1e-3,
+                       static_cast<double>(h.execution_p99_ns) * 1e-3,
+                       static_cast<double>(h.execution_max_ns) * 1e-3, h.deadline_misses);
+  }
+  if (health.empty()) out += "(no health yet: it comes once a second)\n";
+  out += fmt::format("\ndeadline misses, all nodes: {}\n", misses);
+  return out;
+}
+
+int command_dashboard(dds_entity_t participant, const MonitorOptions& options,
+                      const std::atomic<bool>& stop) {
+  if (options.robot_namespace.empty()) {
+    fmt::print(stderr, "monitor: name the robot with --namespace (`monitor list` shows them)\n");
+    return kUsage;
+  }
+  const std::string prefix = "rt/" + options.robot_namespace + "/";
+  std::vector<dds::DiscoveredTopic> topics;
+  const std::int64_t end = realtime_ns() + static_cast<std::int64_t>(options.wait_s * 1e9);
+  do {
+    topics = dds::discover_topics(participant, 0.3);
+  } while (std::none_of(topics.begin(), topics.end(),
+                        [&](const auto& t) { return t.topic == prefix + "health"; }) &&
+           realtime_ns() < end);
+  Latest odom(participant, topics, prefix + "odom");
+  Latest goal(participant, topics, prefix + "goal");
+  Latest tracking(participant, topics, prefix + "tracking");
+  Latest plan(participant, topics, prefix + "plan");
+  Latest health_topic(participant, topics, prefix + "health");
+  if (!health_topic.present() && !odom.present()) {
+    fmt::print(stderr, "monitor: no robot '{}' on DDS domain {} within {:g} s\n",
+               options.robot_namespace, options.domain_id, options.wait_s);
+    return kFailed;
+  }
+  std::map<std::string, NodeHealth> health;  // keyed by index, so execution order
+  std::int64_t health_since_ns = 0;
+  const bool terminal = isatty(STDOUT_FILENO) != 0 && !options.once;
+  const std::int64_t first_frame_by =
+      realtime_ns() + static_cast<std::int64_t>(options.wait_s * 1e9);
+  while (!stop.load()) {
+    odom.update();
+    goal.update();
+    tracking.update();
+    plan.update();
+    // Every health sample, not the latest only: one per node, once a second.
+    for (const auto& sample : health_topic.update()) {
+      try {
+        const auto h = dds::decode<NodeHealth>(sample.cdr);
+        health[fmt::format("{:04}", h.node_index)] = h;
+        if (health_since_ns == 0) health_since_ns = sample.received_ns;
+      } catch (const std::exception&) {
+      }
+    }
+    const std::int64_t now = realtime_ns();
+    // A whole round of health (every node) is in once 0.2 s have passed since its first.
+    const bool ready =
+        odom.has_data() && health_since_ns > 0 && now - health_since_ns > 200'000'000;
+    if (options.once && (ready || now > first_frame_by)) {
+      fmt::print("{}",
+                 dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, health, now));
+      return ready ? kOk : kFailed;
+    }
+    if (!options.once) {
+      // A terminal is redrawn in place; a pipe gets one frame a second.
+      fmt::print("{}{}", terminal ? "\x1b[H\x1b[2J" : "---\n",
+                 dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, health, now));
+      std::fflush(stdout);
+    }
+    struct timespec pause {
+      terminal ? 0 : 1, terminal ? 250'000'000 : 0
+    };
+    nanosleep(&pause, nullptr);
+  }
+  return kOk;
+}
+
+/// The robot's map, plan, pose and goal from live DDS data, drawn into a PNG.
+int command_snapshot(dds_entity_t participant, const MonitorOptions& options) {
+  if (options.robot_namespace.empty()) {
+    fmt::print(stderr, "monitor: name the robot with --namespace\n");
+    return kUsage;
+  }
+  const std::string prefix = "rt/" + options.robot_namespace + "/";
+  std::vector<dds::DiscoveredTopic> topics;
+  const std::int64_t end = realtime_ns() + static_cast<std::int64_t>(options.wait_s * 1e9);
+  do {
+    topics = dds::discover_topics(participant, 0.3);
+  } while (std::none_of(topics.begin(), topics.end(),
+                        [&](const auto& t) { return t.topic == prefix + "map"; }) &&
+           realtime_ns() < end);
+  Latest map(participant, topics, prefix + "map");
+  Latest plan(participant, topics, prefix + "plan");
+  Latest odom(participant, topics, prefix + "odom");
+  Latest goal(participant, topics, prefix + "goal");
+  if (!map.present()) {
+    fmt::print(stderr, "monitor: robot '{}' publishes no map (rt/{}/map) within {:g} s\n",
+               options.robot_namespace, options.robot_namespace, options.wait_s);
+    return kFailed;
+  }
+  while (realtime_ns() < end + static_cast<std::int64_t>(options.wait_s * 1e9)) {
+    map.update();
+    plan.update();
+    odom.update();
+    goal.update();
+    if (map.has_data() && (odom.has_data() || !odom.present())) break;
+    struct timespec pause {
+      0, 20'000'000
+    };
+    nanosleep(&pause, nullptr);
+  }
+  const auto grid = map.get<ros2::OccupancyGrid>();
+  if (!grid || grid->info.width == 0 || grid->info.height == 0) {
+    fmt::print(stderr, "monitor: no map sample from robot '{}'\n", options.robot_namespace);
+    return kFailed;
+  }
+  const int scale = std::max(1, static_cast<int>(std::ceil(900.0 / grid->info.width)));
+  const int width = static_cast<int>(grid->info.width) * scale;
+  const int height = static_cast<int>(grid->info.height) * scale;
+  cv::Mat canvas(height, width, CV_8UC3);
+  for (std::uint32_t r = 0; r < grid->info.height; ++r) {
+    for (std::uint32_t c = 0; c < grid->info.width; ++c) {
+      const std::int8_t v = grid->data[static_cast<std::size_t>(r) * grid->info.width + c];
+      const cv::Scalar colour = v < 0     ? cv::Scalar(170, 170, 170)
+                                : v >= 50 ? cv::Scalar(40, 40, 40)
+                                          : cv::Scalar(255, 255, 255);
+      // Row 0 of the grid is the smallest y (world z): the bottom of the picture.
+      const int y = height - static_cast<int>(r + 1) * scale;
+      cv::rectangle(canvas, cv::Rect(static_cast<int>(c) * scale, y, scale, scale), colour,
+                    cv::FILLED);
+    }
+  }
+  const double resolution = grid->info.resolution;
+  auto pixel = [&](double x, double y) {
+    return cv::Point(
+        static_cast<int>(std::lround((x - grid->info.origin.position.x) / resolution * scale)),
+        height -
+            static_cast<int>(std::lround((y - grid->info.origin.position.y) / resolution * scale)));
+  };
+  if (const auto p = plan.get<ros2::Path>()) {
+    for (std::size_t k = 1; k < p->poses.size(); ++k) {
+      cv::line(canvas, pixel(p->poses[k - 1].pose.position.x, p->poses[k - 1].pose.position.y),
+               pixel(p->poses[k].pose.position.x, p->poses[k].pose.position.y),
+               cv::Scalar(220, 120, 0), 2, cv::LINE_AA);
+    }
+  }
+  if (const auto g = goal.get<ros2::PoseStamped>()) {
+    cv::drawMarker(canvas, pixel(g->pose.position.x, g->pose.position.y), cv::Scalar(0, 160, 0),
+                   cv::MARKER_CROSS, 18, 3);
+  }
+  if (const auto o = odom.get<ros2::Odometry>()) {
+    const auto yaw = dds::yaw_of(o->pose.pose.orientation);
+    const cv::Point at = pixel(o->pose.pose.position.x, o->pose.pose.position.y);
+    const double length = 0.6 / resolution * scale;
+    const cv::Point tip(at.x + static_cast<int>(length * std::cos(yaw.yaw_rad)),
+                        at.y - static_cast<int>(length * std::sin(yaw.yaw_rad)));
+    cv::circle(canvas, at, std::max(4, static_cast<int>(0.3 / resolution * scale)),
+               cv::Scalar(0, 0, 220), 2, cv::LINE_AA);
+    cv::arrowedLine(canvas, at, tip, cv::Scalar(0, 0, 220), 2, cv::LINE_AA);
+  }
+  cv::putText(
+      canvas,
+      fmt::format("{}: map {}x{} @ {:.2f} m{}{}{}", options.robot_namespace, grid->info.width,
+                  grid->info.height, resolution, odom.has_data() ? ", pose" : "",
+                  plan.has_data() ? ", plan" : "", goal.has_data() ? ", goal" : ""),
+      {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 200), 1, cv::LINE_AA);
+  if (!cv::imwrite(options.out, canvas)) {
+    fmt::print(stderr, "monitor: cannot write {}\n", options.out);
+    return kFailed;
+  }
+  fmt::print("{}: map {}x{} cells{}{}{} -> {}\n", options.robot_namespace, grid->info.width,
+             grid->info.height, plan.has_data() ? ", plan" : ", no plan",
+             odom.has_data() ? ", pose" : ", no pose", goal.has_data() ? ", goal" : "",
+             options.out);
+  return kOk;
+}
+
 }  // namespace
 
 CLI::App* add_monitor_command(CLI::App& app, MonitorOptions& options) {
@@ -285,6 +592,16 @@ CLI::App* add_monitor_command(CLI::App& app, MonitorOptions& options) {
       ->check(CLI::Range(0.5, 3600.0));
   hz->add_option("--wait", options.wait_s, "Longest wait for the topic, s")
       ->check(CLI::Range(0.1, 600.0));
+  auto* dashboard = monitor->add_subcommand(
+      "dashboard", "A live view of the robot (--namespace): pose, speed, goal, tracking, nodes");
+  dashboard->add_flag("--once", options.once, "Print one frame once there is data, and exit");
+  dashboard->add_option("--wait", options.wait_s, "Longest wait for the robot, s")
+      ->check(CLI::Range(0.1, 600.0));
+  auto* snapshot = monitor->add_subcommand(
+      "snapshot", "The robot's map, plan, pose and goal from live data, as a PNG");
+  snapshot->add_option("--out,-o", options.out, "PNG to write")->required();
+  snapshot->add_option("--wait", options.wait_s, "Longest wait for the robot, s")
+      ->check(CLI::Range(0.1, 600.0));
   auto* goal = monitor->add_subcommand(
       "goal", "Send the robot (--namespace) to X Z [THETA] (world frame, m and rad)");
   goal->add_option("x", options.goal_x_m, "x, m (world frame)")->required();
@@ -293,7 +610,7 @@ CLI::App* add_monitor_command(CLI::App& app, MonitorOptions& options) {
   auto* cancel = monitor->add_subcommand("cancel", "Give the robot's active goal up");
   auto* stop = monitor->add_subcommand("stop", "Wheels to zero now, until resume");
   auto* resume = monitor->add_subcommand("resume", "Drive on after a stop");
-  for (auto* sub : {list, echo, hz, goal, cancel, stop, resume}) {
+  for (auto* sub : {list, echo, hz, dashboard, snapshot, goal, cancel, stop, resume}) {
     sub->fallthrough();
     if (sub == goal || sub == cancel || sub == stop || sub == resume) {
       sub->add_option("--wait", options.wait_s, "Longest wait for the robot and its answer, s")
@@ -322,6 +639,16 @@ int run_monitor(const CLI::App& monitor, const MonitorOptions& options,
   if (list->parsed()) return command_list(participant.get(), options);
   if (echo->parsed()) return command_echo(participant.get(), options, stop);
   if (hz->parsed()) return command_hz(participant.get(), options, stop);
+  if (monitor.get_subcommand("dashboard")->parsed())
+    return command_dashboard(participant.get(), options, stop);
+  if (monitor.get_subcommand("snapshot")->parsed()) {
+    try {
+      return command_snapshot(participant.get(), options);
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "monitor: {}\n", e.what());
+      return kFailed;
+    }
+  }
   const std::pair<const char*, RemoteCommandKind> remote[] = {
       {"goal", RemoteCommandKind::kGoal},
       {"cancel", RemoteCommandKind::kCancel},

@@ -22,7 +22,10 @@ struct MonitorOptions {
   double goal_x_m = 0.0;         ///< goal
   double goal_z_m = 0.0;
   double goal_theta_rad = 0.0;
-  double stamp_age_s = 0.0;  ///< goal/cancel/stop/resume: backdate the request (tests)
+  double stamp_age_s = 0.0;
+  bool once = false;  ///< dashboard: one frame and exit
+  std::string
+      out;  ///< snapshot: the PNG  ///< goal/cancel/stop/resume: backdate the request (tests)
 };
 
 /// Adds `monitor list|hz|echo` to the app; the returned subcommand is the `monitor` one.
