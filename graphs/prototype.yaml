@@ -29,6 +29,14 @@ nodes:
       goals: ../config/missions/warehouse_tour.yaml
       report_png: prototype.png
 
+  # Goal, cancel, stop and resume from DDS (an operator's RViz or `omniflow monitor`), checked
+  # against the map being built; a source, so a steered run replays from its log.
+  - name: remote
+    plugin: remote_commands
+    rate_hz: 100
+    deadline_s: 0
+    source: true
+
   - name: camera
     plugin: camera_v4l2
     rate_hz: 100           # at or above the camera's fps, to take every frame
@@ -135,3 +143,27 @@ connections:
   - filter.estimate -> mission.estimate
   - drive.status -> mission.drive_status
   - {from: controller.status, to: mission.status, delay: true}
+  - mapper.grid -> remote.grid
+  - remote.command -> mission.remote
+  - remote.command -> controller.remote
+
+# The robot on the LAN (docs/dds.md): for a LAN, point config at a copy of cyclonedds.xml with
+# the robot's interface (the LAN variant in docs/dds.md).
+dds:
+  namespace: tomr
+  config: ../config/cyclonedds.xml
+  health_rate_hz: 1
+  publish:
+    - {channel: filter.state, topic: odom, rate_hz: 50}
+    - {channel: filter.state, topic: filter_state, profile: omniflow, rate_hz: 50}
+    - {channel: mapper.full_grid, topic: map, rate_hz: 1}      # the map being built, latched
+    - {channel: planner.path, topic: plan}
+    - {channel: mission.goal, topic: goal, reliability: reliable, durability: transient_local}
+    - {channel: mission.mission_status, topic: mission, rate_hz: 2}
+    - {channel: camera.image, topic: camera/image, rate_hz: 2}  # sensor_msgs/Image, decimated
+    - {channel: vo.status, topic: vo_status, profile: omniflow, rate_hz: 10}
+    - {channel: drive.wheel_speeds, topic: wheel_speeds, rate_hz: 50}
+    - {channel: controller.command, topic: wheel_command, rate_hz: 50}
+    - {channel: drive.status, topic: drives, rate_hz: 10}
+    - {channel: controller.status, topic: tracking, rate_hz: 10}
+    - {channel: remote.command, topic: accepted_commands, reliability: reliable, depth: 16}

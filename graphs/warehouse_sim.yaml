@@ -131,6 +131,7 @@ dds:
     - {channel: map.grid, topic: map}                    # nav_msgs/OccupancyGrid, latched
     - {channel: planner.path, topic: plan}               # nav_msgs/Path, latched
     - {channel: mission.goal, topic: goal, reliability: reliable, durability: transient_local}
+    - {channel: mission.mission_status, topic: mission, rate_hz: 2}       # omniflow profile
     - {channel: robot.wheel_speeds, topic: wheel_speeds, rate_hz: 50}     # sensor_msgs/JointState
     - {channel: controller.command, topic: wheel_command, rate_hz: 50}
     - {channel: controller.status, topic: tracking, rate_hz: 10}          # omniflow profile

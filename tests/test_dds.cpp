@@ -25,14 +25,8 @@ namespace ros2 = omniflow::ros2;
 
 namespace {
 
-template <class T>
-struct IsArray : std::false_type {};
-template <class T, std::size_t N>
-struct IsArray<std::array<T, N>> : std::true_type {};
-template <class T>
-struct IsVector : std::false_type {};
-template <class T>
-struct IsVector<std::vector<T>> : std::true_type {};
+using omniflow::cdr::detail::IsArray;
+using omniflow::cdr::detail::IsVector;
 
 /// Gives every field a distinct value (sequences get `n` elements), so that a layout that
 /// swaps, drops or misaligns a field shows in the bytes.
@@ -316,7 +310,7 @@ TEST_CASE("ROS 2 type hashes (RIHS01) are the ones ROS 2 publishes for these typ
   CHECK(dds::ros2_type_hash_of("omniflow::FilterState").empty());
 }
 
-TEST_CASE("a ROS 2 profile writer carries its type hash in USER_DATA, as rmw_cyclonedds does") {
+TEST_CASE("a ROS 2 profile writer carries its type hash in USER_DATA as rmw_cyclonedds does") {
   const auto participant = dds::create_participant(
       0, std::string(OMNIFLOW_SOURCE_DIR) + "/config/cyclonedds.xml", "test_dds");
   const std::string topic = "rt/test_dds_" + std::to_string(getpid()) + "/odom";

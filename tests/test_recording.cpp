@@ -315,7 +315,7 @@ TEST_CASE("after kill -9 mid-run every finished chunk is readable") {
   const auto log = omniflow::mcap::read(file);
   CHECK_FALSE(log.complete);
   CHECK(log.chunks >= 2);
-  CHECK(log.channels.size() == 13);
+  CHECK(log.channels.size() == 14);
   // Everything recovered decodes.
   for (const auto& m : log.messages) {
     const auto& channel = log.channels.at(m.channel_id);

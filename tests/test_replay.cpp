@@ -51,7 +51,7 @@ TEST_CASE("a recorded tour replays identically with one thread and with two") {
     CHECK(run_cli(fmt::format("replay {} --verify --threads {}", tour_log().string(), threads),
                   out) == 0);
     CHECK_THAT(out, Contains("sources from the log: map, remote, robot"));
-    CHECK_THAT(out, Contains("verify: 7 channels identical, 0 differ"));
+    CHECK_THAT(out, Contains("verify: 8 channels identical, 0 differ"));
   }
 }
 

@@ -10,6 +10,7 @@ scheduler:
   duration_s: 60
   seed: 7
   threads: 1
+  control_cpu: 0       # the control loop on CPU 0; DDS threads stay off it
 
 nodes:
   - name: robot

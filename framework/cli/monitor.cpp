@@ -260,6 +260,19 @@ int command_remote(dds_entity_t participant, const MonitorOptions& options,
   return kFailed;
 }
 
+/// Everything discovered, once `wanted` is among it or wait_s has passed.
+std::vector<dds::DiscoveredTopic> discover_until(dds_entity_t participant,
+                                                 const std::string& wanted, double wait_s) {
+  std::vector<dds::DiscoveredTopic> topics;
+  const std::int64_t end = realtime_ns() + static_cast<std::int64_t>(wait_s * 1e9);
+  do {
+    topics = dds::discover_topics(participant, 0.3);
+  } while (std::none_of(topics.begin(), topics.end(),
+                        [&](const auto& t) { return t.topic == wanted; }) &&
+           realtime_ns() < end);
+  return topics;
+}
+
 /// The latest sample of one topic of a robot, read at its writer's QoS; empty until there is one.
 class Latest final {
  public:
@@ -344,8 +357,8 @@ std::string_view node_state_name(NodeState state) {
 
 /// One frame of the dashboard, from the latest samples.
 std::string dashboard_frame(const std::string& robot, Latest& odom, Latest& goal, Latest& tracking,
-                            Latest& plan, std::map<std::string, NodeHealth>& health,
-                            std::int64_t now) {
+                            Latest& plan, Latest& mission,
+                            std::map<std::string, NodeHealth>& health, std::int64_t now) {
   std::string out = fmt::format("omniflow monitor dashboard: robot '{}'\n\n", robot);
   if (const auto o = odom.get<ros2::Odometry>()) {
     const auto yaw = dds::yaw_of(o->pose.pose.orientation);
@@ -366,6 +379,18 @@ std::string dashboard_frame(const std::string& robot, Latest& odom, Latest& goal
                        g->pose.position.y);
   } else {
     out += "goal      none\n";
+  }
+  if (const auto m = mission.get<MissionStatus>()) {
+    const char* state = m->state == MissionState::kActive ? "active"
+                        : m->state == MissionState::kDone ? "done"
+                                                          : "waiting for a goal";
+    out += fmt::format("mission   {}: goal {} of {}, {} reached, {} given up", state,
+                       m->goal_number, m->goals_total, m->goals_reached, m->goals_given_up);
+    if (m->state == MissionState::kActive) {
+      out +=
+          fmt::format(", {:.1f} s on this goal, {} re-plan(s)", m->goal_elapsed_s, m->goal_replans);
+    }
+    out += "\n";
   }
   if (const auto t = tracking.get<TrackingStatus>()) {
     out += fmt::format(
@@ -399,18 +424,13 @@ int command_dashboard(dds_entity_t participant, const MonitorOptions& options,
     return kUsage;
   }
   const std::string prefix = "rt/" + options.robot_namespace + "/";
-  std::vector<dds::DiscoveredTopic> topics;
-  const std::int64_t end = realtime_ns() + static_cast<std::int64_t>(options.wait_s * 1e9);
-  do {
-    topics = dds::discover_topics(participant, 0.3);
-  } while (std::none_of(topics.begin(), topics.end(),
-                        [&](const auto& t) { return t.topic == prefix + "health"; }) &&
-           realtime_ns() < end);
+  const auto topics = discover_until(participant, prefix + "health", options.wait_s);
   Latest odom(participant, topics, prefix + "odom");
   Latest goal(participant, topics, prefix + "goal");
   Latest tracking(participant, topics, prefix + "tracking");
   Latest plan(participant, topics, prefix + "plan");
   Latest health_topic(participant, topics, prefix + "health");
+  Latest mission(participant, topics, prefix + "mission");
   if (!health_topic.present() && !odom.present()) {
     fmt::print(stderr, "monitor: no robot '{}' on DDS domain {} within {:g} s\n",
                options.robot_namespace, options.domain_id, options.wait_s);
@@ -426,6 +446,7 @@ int command_dashboard(dds_entity_t participant, const MonitorOptions& options,
     goal.update();
     tracking.update();
     plan.update();
+    mission.update();
     // Every health sample, not the latest only: one per node, once a second.
     for (const auto& sample : health_topic.update()) {
       try {
@@ -440,14 +461,15 @@ int command_dashboard(dds_entity_t participant, const MonitorOptions& options,
     const bool ready =
         odom.has_data() && health_since_ns > 0 && now - health_since_ns > 200'000'000;
     if (options.once && (ready || now > first_frame_by)) {
-      fmt::print("{}",
-                 dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, health, now));
+      fmt::print("{}", dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, mission,
+                                       health, now));
       return ready ? kOk : kFailed;
     }
     if (!options.once) {
       // A terminal is redrawn in place; a pipe gets one frame a second.
       fmt::print("{}{}", terminal ? "\x1b[H\x1b[2J" : "---\n",
-                 dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, health, now));
+                 dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, mission,
+                                 health, now));
       std::fflush(stdout);
     }
     struct timespec pause {
@@ -465,13 +487,8 @@ int command_snapshot(dds_entity_t participant, const MonitorOptions& options) {
     return kUsage;
   }
   const std::string prefix = "rt/" + options.robot_namespace + "/";
-  std::vector<dds::DiscoveredTopic> topics;
+  const auto topics = discover_until(participant, prefix + "map", options.wait_s);
   const std::int64_t end = realtime_ns() + static_cast<std::int64_t>(options.wait_s * 1e9);
-  do {
-    topics = dds::discover_topics(participant, 0.3);
-  } while (std::none_of(topics.begin(), topics.end(),
-                        [&](const auto& t) { return t.topic == prefix + "map"; }) &&
-           realtime_ns() < end);
   Latest map(participant, topics, prefix + "map");
   Latest plan(participant, topics, prefix + "plan");
   Latest odom(participant, topics, prefix + "odom");

@@ -251,7 +251,9 @@ class Scheduler::Context final : public ConfigureContext {
   }
   GraphDdsSettings dds() const override {
     const DdsSpec& dds = scheduler_.graph_.spec.dds;
-    return {dds.enabled, dds.domain_id, dds.robot_namespace, dds.config.native()};
+    const SchedulerSettings& settings = scheduler_.graph_.spec.scheduler;
+    return {dds.enabled, dds.domain_id, dds.robot_namespace, dds.config.native(),
+            settings.mode == SchedulerMode::kRealtime ? settings.control_cpu : -1};
   }
 
  protected:

@@ -62,6 +62,8 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"remote", PortDirection::kInput, omniflow::RemoteCommand::kTypeName, false,
      "Remote commands (remote_commands): a goal goes first (the active one is superseded), "
      "cancel gives the active goal up"},
+    {"mission_status", PortDirection::kOutput, omniflow::MissionStatus::kTypeName, false,
+     "Progress every tick: state, the active goal, goals reached and given up"},
     {"goal", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
      "Current goal, world frame; header.sequence_number numbers each request"},
 };
@@ -76,6 +78,12 @@ enum class Outcome {
   kCancelled,   ///< a remote cancel: not a failure
   kSuperseded,  ///< a remote goal took its place: not a failure
 };
+
+/// A goal the mission failed at (a cancelled or superseded one is not).
+bool given_up(Outcome outcome) {
+  return outcome == Outcome::kUnreachable || outcome == Outcome::kTimedOut ||
+         outcome == Outcome::kTooManyReplans || outcome == Outcome::kDrivesStopped;
+}
 
 /// Remote goals the mission makes room for up front (tick() must not allocate).
 constexpr std::size_t kRemoteGoalCapacity = 256;
@@ -166,10 +174,18 @@ class Mission final : public omniflow::Node {
     drive_stop_timeout_ns_ = static_cast<std::int64_t>(p.get_double("drive_stop_timeout_s") * 1e9);
     drive_in_ = context.input<omniflow::DriveStatus>("drive_status");
     goal_out_ = context.output<omniflow::PlanarPose>("goal");
+    status_out_ = context.output<omniflow::MissionStatus>("mission_status");
     return omniflow::Status::ok();
   }
 
   omniflow::Status tick(const omniflow::TickContext& context) override {
+    const omniflow::Status status = advance(context);
+    publish_status(context, status.is_finished());
+    return status;
+  }
+
+  /// The mission's tick: the goal list, the planner's answers and the tracker's progress.
+  omniflow::Status advance(const omniflow::TickContext& context) {
     now_ns_ = context.time_ns;
     if (grid_in_.fresh()) grid_ = *grid_in_.get();  // a new map: the one copy, for the picture
     if (reference_in_.fresh()) reference_ = *reference_in_.get();
@@ -230,19 +246,14 @@ class Mission final : public omniflow::Node {
       }
     }
     if (!failure_exit_) return omniflow::Status::ok();
-    std::size_t given_up = 0;
-    for (const Result& r : results_) {
-      given_up += r.outcome == Outcome::kUnreachable || r.outcome == Outcome::kTimedOut ||
-                          r.outcome == Outcome::kTooManyReplans ||
-                          r.outcome == Outcome::kDrivesStopped
-                      ? 1
-                      : 0;
-    }
-    if (given_up > 0 || collisions_ > 0) {
+    std::size_t goals_given_up = 0;
+    for (const Result& r : results_)
+      goals_given_up += given_up(r.outcome) ? 1 : 0;
+    if (goals_given_up > 0 || collisions_ > 0) {
       return omniflow::Status::error(fmt::format(
           "the mission failed: {} goal(s) given up, {} collision(s) (failure_exit: false accepts "
           "it)",
-          given_up, collisions_));
+          goals_given_up, collisions_));
     }
     return omniflow::Status::ok();
   }
@@ -275,6 +286,29 @@ class Mission final : public omniflow::Node {
     }
     if (safe_stop_since_ns_ < 0) safe_stop_since_ns_ = now_ns_;
     return now_ns_ - safe_stop_since_ns_ > drive_stop_timeout_ns_;
+  }
+
+  void publish_status(const omniflow::TickContext& context, bool finished) {
+    omniflow::MissionStatus& out = status_out_.write();
+    out.header = {context.time_ns, static_cast<std::uint32_t>(context.release_index),
+                  omniflow::Frame::kWorld};
+    const bool active = current_ < goals_.size() && requested_;
+    out.state = finished ? omniflow::MissionState::kDone
+                : active ? omniflow::MissionState::kActive
+                         : omniflow::MissionState::kWaiting;
+    out.goal_number = active ? static_cast<std::uint32_t>(current_ + 1) : 0;
+    out.goals_total = static_cast<std::uint32_t>(goals_.size());
+    out.goals_reached = 0;
+    out.goals_given_up = 0;
+    for (const Result& r : results_) {
+      out.goals_reached += r.outcome == Outcome::kReached ? 1 : 0;
+      out.goals_given_up += given_up(r.outcome) ? 1 : 0;
+    }
+    out.goal_x_m = active ? goals_[current_].x_m : 0.0;
+    out.goal_z_m = active ? goals_[current_].z_m : 0.0;
+    out.goal_elapsed_s =
+        active ? static_cast<double>(now_ns_ - results_[current_].started_ns) * 1e-9 : 0.0;
+    out.goal_replans = active ? results_[current_].replans : 0;
   }
 
   /// A remote goal goes in front of the list; a cancel ends the active goal. The controller
@@ -516,6 +550,7 @@ class Mission final : public omniflow::Node {
   std::uint32_t remote_goals_ = 0;
   std::uint32_t remote_goals_refused_ = 0;
   omniflow::Input<omniflow::RemoteCommand> remote_in_;
+  omniflow::Output<omniflow::MissionStatus> status_out_;
   std::int64_t drive_stop_timeout_ns_ = 0;
   std::int64_t safe_stop_since_ns_ = -1;
   omniflow::DriveStatus drives_;

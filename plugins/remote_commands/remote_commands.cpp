@@ -85,6 +85,7 @@ class RemoteCommands final : public omniflow::Node {
     domain_id_ = dds.domain_id;
     robot_ = std::string(dds.robot_namespace);
     config_ = std::string(dds.config_file);
+    avoid_cpu_ = dds.avoid_cpu;
     prefix_ = robot_.empty() ? "rt/" : "rt/" + robot_ + "/";
     max_age_s_ = context.params().get_double("max_age_s");
     clearance_m_ = context.params().get_double("clearance_m");
@@ -95,6 +96,8 @@ class RemoteCommands final : public omniflow::Node {
 
   omniflow::Status start() override {
     if (!enabled_) return omniflow::Status::ok();
+    // The intake thread and any DDS thread made here stay off the control loop's CPU.
+    const omniflow::dds::AvoidCpu off_the_control_cpu(avoid_cpu_);
     try {
       participant_ = omniflow::dds::create_participant(
           domain_id_, config_, robot_.empty() ? "omniflow" : "omniflow/" + robot_);
@@ -278,6 +281,7 @@ class RemoteCommands final : public omniflow::Node {
   }
 
   bool enabled_ = false;
+  int avoid_cpu_ = -1;
   std::uint32_t domain_id_ = 0;
   std::string robot_;
   std::string config_;

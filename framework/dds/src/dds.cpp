@@ -1,10 +1,12 @@
 #include "omniflow/dds/dds.hpp"
 #include "omniflow/dds/ros2_type_hash.hpp"
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <utility>
 
 #include <dds/ddsi/ddsi_cdrstream.h>
@@ -43,6 +45,7 @@ const dds_topic_descriptor_t* const kDescriptors[] = {
     &omniflow_RemoteCommand_desc,
     &omniflow_RemoteRequest_desc,
     &omniflow_CommandStatus_desc,
+    &omniflow_MissionStatus_desc,
     &geometry_msgs_msg_dds__PoseStamped__desc,
     &geometry_msgs_msg_dds__PoseWithCovarianceStamped__desc,
     &nav_msgs_msg_dds__Odometry__desc,
@@ -63,6 +66,25 @@ void set_ros2_type_hash(dds_qos_t* qos, std::string_view dds_type) {
   dds_qset_userdata(qos, user_data.data(), user_data.size());
 }
 
+AvoidCpu::AvoidCpu(int cpu) {
+  if (cpu < 0) return;
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (pthread_getaffinity_np(pthread_self(), sizeof allowed, &allowed) != 0) return;
+  if (!CPU_ISSET(cpu, &allowed) || CPU_COUNT(&allowed) < 2) return;
+  saved_.resize(sizeof allowed);
+  std::memcpy(saved_.data(), &allowed, sizeof allowed);
+  CPU_CLR(cpu, &allowed);
+  restored_ = pthread_setaffinity_np(pthread_self(), sizeof allowed, &allowed) != 0;
+}
+
+AvoidCpu::~AvoidCpu() {
+  if (restored_) return;
+  cpu_set_t saved;
+  std::memcpy(&saved, saved_.data(), sizeof saved);
+  pthread_setaffinity_np(pthread_self(), sizeof saved, &saved);
+}
+
 dds_entity_t checked(dds_entity_t result, std::string_view what) {
   if (result < 0) throw DdsError(fmt::format("{}: {}", what, dds_strretcode(result)));
   return result;
@@ -71,17 +93,15 @@ dds_entity_t checked(dds_entity_t result, std::string_view what) {
 Entity create_participant(std::uint32_t domain_id, const std::filesystem::path& config,
                           std::string_view name) {
   if (!config.empty()) {
-    std::ifstream in(config);
-    if (!in) throw DdsError(fmt::format("cannot read the DDS configuration {}", config.string()));
-    std::stringstream text;
-    text << in.rdbuf();
-    // A domain made explicitly from the file's text: CYCLONEDDS_URI, if set, does not apply.
-    // dds_create_domain fails when the domain exists already (a second participant in this
-    // process, as in the tests): that one is then used as it is.
-    const dds_entity_t domain = dds_create_domain(domain_id, text.str().c_str());
-    if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
-      checked(domain, fmt::format("DDS domain {} from {}", domain_id, config.string()));
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(config, ec)) {
+      throw DdsError(fmt::format("cannot read the DDS configuration {}", config.string()));
     }
+    // Cyclone reads CYCLONEDDS_URI when it makes the domain, with the first participant, and
+    // deletes that domain with the last one. (A domain made with dds_create_domain instead would
+    // outlive its participants, and a second participant in the process could not share it.)
+    const std::string uri = "file://" + std::filesystem::absolute(config).string();
+    setenv("CYCLONEDDS_URI", uri.c_str(), 1);
   }
   Qos qos;
   // What ROS 2 tools show for a participant ("enclave" is how rmw names its security scope).

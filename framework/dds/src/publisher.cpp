@@ -141,6 +141,10 @@ Publisher::Publisher(const ResolvedGraph& graph, const Scheduler& scheduler)
       scheduler_(scheduler),
       wait_when_full_(graph.spec.scheduler.mode == SchedulerMode::kSimulated) {
   const DdsSpec& spec = graph.spec.dds;
+  // Off the control loop's CPU: Cyclone's threads (made with the first participant) and ours.
+  const AvoidCpu off_the_control_cpu(graph.spec.scheduler.mode == SchedulerMode::kRealtime
+                                         ? graph.spec.scheduler.control_cpu
+                                         : -1);
   participant_ = create_participant(
       spec.domain_id, spec.config,
       spec.robot_namespace.empty() ? "omniflow" : "omniflow/" + spec.robot_namespace);

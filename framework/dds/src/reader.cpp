@@ -22,14 +22,8 @@ std::int64_t realtime_ns() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
-template <class T>
-struct IsStdArray : std::false_type {};
-template <class T, std::size_t N>
-struct IsStdArray<std::array<T, N>> : std::true_type {};
-template <class T>
-struct IsStdVector : std::false_type {};
-template <class T>
-struct IsStdVector<std::vector<T>> : std::true_type {};
+using cdr::detail::IsArray;
+using cdr::detail::IsVector;
 
 /// Renders one value; nested structs indent by two spaces a level.
 class TextWriter {
@@ -43,7 +37,7 @@ class TextWriter {
     if constexpr (requires { value.visit([](std::string_view, const auto&) {}); }) {
       text += fmt::format("{}{}:\n", pad, name);
       value.visit([&](std::string_view child, const auto& v) { field(child, v, indent + 1); });
-    } else if constexpr (IsStdArray<T>::value || IsStdVector<T>::value) {
+    } else if constexpr (IsArray<T>::value || IsVector<T>::value) {
       using Element = typename T::value_type;
       if constexpr (requires(const Element& e) { e.visit([](std::string_view, const auto&) {}); }) {
         text += fmt::format("{}{}: # {} elements\n", pad, name, value.size());

@@ -519,6 +519,42 @@ struct DriveStatus {
   }
 };
 
+/// Where the mission stands (plugins/mission).
+enum class MissionState : std::uint8_t {
+  kWaiting = 0,  ///< No goal to pursue (none given yet, or all done and waiting for more)
+  kActive = 1,   ///< A goal was sent to the planner and is being pursued
+  kDone = 2,     ///< Every goal is done and the run ends
+};
+
+/// The mission's progress, for monitoring (rt/<namespace>/mission).
+struct MissionStatus {
+  static constexpr std::string_view kTypeName = "omniflow.MissionStatus";
+  Header header;  ///< frame = kWorld
+  MissionState state = MissionState::kWaiting;
+  std::uint32_t goal_number = 0;  ///< 1-based number of the active goal in the list; 0 none
+  std::uint32_t goals_total = 0;
+  std::uint32_t goals_reached = 0;
+  std::uint32_t goals_given_up = 0;  ///< no path, timed out, too many re-plans, drives stopped
+  double goal_x_m = 0.0;             ///< The active goal, world frame
+  double goal_z_m = 0.0;
+  double goal_elapsed_s = 0.0;  ///< Time on the active goal so far
+  std::uint32_t goal_replans = 0;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("state", state);
+    v("goal_number", goal_number);
+    v("goals_total", goals_total);
+    v("goals_reached", goals_reached);
+    v("goals_given_up", goals_given_up);
+    v("goal_x_m", goal_x_m);
+    v("goal_z_m", goal_z_m);
+    v("goal_elapsed_s", goal_elapsed_s);
+    v("goal_replans", goal_replans);
+  }
+};
+
 /// What an operator asks of a robot from afar (docs/dds.md, remote commands).
 enum class RemoteCommandKind : std::uint8_t {
   kNone = 0,
@@ -603,6 +639,6 @@ struct TypeList {};
 using MessageTypes =
     TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds, WheelCommand, PointSet,
              OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth, VisualOdometryStatus,
-             CanFrames, DriveStatus, RemoteCommand, RemoteRequest, CommandStatus>;
+             CanFrames, DriveStatus, RemoteCommand, RemoteRequest, CommandStatus, MissionStatus>;
 
 }  // namespace omniflow

@@ -221,6 +221,7 @@ struct GraphDdsSettings {
   std::uint32_t domain_id = 0;
   std::string_view robot_namespace;  ///< "" for none
   std::string_view config_file;      ///< Cyclone XML, absolute; "" for CYCLONEDDS_URI
+  int avoid_cpu = -1;  ///< The realtime control loop's CPU: keep DDS threads off it (-1: none)
 };
 
 class ConfigureContext {

@@ -69,6 +69,22 @@ class Qos final {
   dds_qos_t* qos_;
 };
 
+/// While alive, the calling thread may not run on `cpu` (nothing happens for -1 or when it is
+/// the only CPU allowed). Threads created meanwhile inherit that: Cyclone's own threads, made
+/// with the first participant, and the publisher's, so that none of them shares the realtime
+/// control loop's CPU (scheduler.control_cpu).
+class AvoidCpu final {
+ public:
+  explicit AvoidCpu(int cpu);
+  ~AvoidCpu();
+  AvoidCpu(const AvoidCpu&) = delete;
+  AvoidCpu& operator=(const AvoidCpu&) = delete;
+
+ private:
+  bool restored_ = true;
+  std::vector<unsigned char> saved_;  ///< the cpu_set_t before, bytes
+};
+
 /// A domain participant. `config` is a Cyclone DDS XML file (config/cyclonedds.xml); empty
 /// leaves it to CYCLONEDDS_URI and Cyclone's defaults.
 Entity create_participant(std::uint32_t domain_id, const std::filesystem::path& config,

@@ -18,6 +18,8 @@
 #include <type_traits>
 #include <vector>
 
+#include "omniflow/cdr.hpp"
+
 namespace omniflow::dds {
 
 struct FieldDescription {
@@ -35,13 +37,9 @@ std::string ros_name_of_idl(std::string_view idl_name);
 
 namespace detail {
 template <class T>
-struct Array : std::false_type {};
-template <class T, std::size_t N>
-struct Array<std::array<T, N>> : std::true_type {};
+using Array = cdr::detail::IsArray<T>;
 template <class T>
-struct Sequence : std::false_type {};
-template <class T>
-struct Sequence<std::vector<T>> : std::true_type {};
+using Sequence = cdr::detail::IsVector<T>;
 
 template <class T>
 void describe(TypeDescriptions& out);
