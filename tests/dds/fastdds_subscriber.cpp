@@ -14,6 +14,8 @@
 #include <string>
 #include <thread>
 
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
@@ -21,8 +23,6 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastrtps/utils/IPLocator.h>
 
 #include "omniflowPubSubTypes.h"
 
@@ -70,8 +70,8 @@ int main(int argc, char** argv) {
   tracking_type.register_type(participant);
   Topic* state_topic = participant->create_topic("rt/" + ns + "/filter_state",
                                                  state_type.get_type_name(), TOPIC_QOS_DEFAULT);
-  Topic* tracking_topic = participant->create_topic("rt/" + ns + "/tracking",
-                                                    tracking_type.get_type_name(), TOPIC_QOS_DEFAULT);
+  Topic* tracking_topic = participant->create_topic(
+      "rt/" + ns + "/tracking", tracking_type.get_type_name(), TOPIC_QOS_DEFAULT);
   Subscriber* subscriber = participant->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
   DataReaderQos rqos = DATAREADER_QOS_DEFAULT;
   rqos.reliability().kind = BEST_EFFORT_RELIABILITY_QOS;
@@ -101,7 +101,8 @@ int main(int argc, char** argv) {
           symmetric = symmetric && state.covariance()[static_cast<std::size_t>(i * 6 + j)] ==
                                        state.covariance()[static_cast<std::size_t>(j * 6 + i)];
       }
-      expect(symmetric && positive, "filter_state", "covariance not symmetric with a >= 0 diagonal");
+      expect(symmetric && positive, "filter_state",
+             "covariance not symmetric with a >= 0 diagonal");
       expect(std::isfinite(state.state()[0]) && std::isfinite(state.state()[2]), "filter_state",
              "position not finite");
       if (states++ == 0) {
@@ -127,7 +128,7 @@ int main(int argc, char** argv) {
   expect(trackings >= 3, "tracking", "fewer than 3 samples");
   participant->delete_contained_entities();
   DomainParticipantFactory::get_instance()->delete_participant(participant);
-  std::printf("%s: filter_state %d, tracking %d samples (Fast DDS)\n", failures == 0 ? "ok" : "FAILED",
-              states, trackings);
+  std::printf("%s: filter_state %d, tracking %d samples (Fast DDS)\n",
+              failures == 0 ? "ok" : "FAILED", states, trackings);
   return failures == 0 ? 0 : 1;
 }
