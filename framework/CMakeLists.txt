@@ -13,6 +13,7 @@ add_library(omniflow_framework STATIC
   src/graph.cpp
   src/histogram.cpp
   src/mcap.cpp
+  src/message_ring.cpp
   src/message_types.cpp
   src/recorder.cpp
   src/replay.cpp

@@ -31,6 +31,7 @@ omniflow_framework_test(test_recording)
 omniflow_framework_test(test_replay)
 omniflow_framework_test(test_log_damage)
 omniflow_framework_test(test_dds)
+omniflow_framework_test(test_message_ring)
 target_link_libraries(test_dds PRIVATE omniflow_dds)
 add_dependencies(test_replay omniflow_map_server omniflow_mission omniflow_planner
   omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands omniflow)

@@ -6,11 +6,14 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <thread>
 #include <type_traits>
 
+#include "graph_harness.hpp"
 #include "omniflow/cdr.hpp"
 #include "omniflow/dds/dds.hpp"
 #include "omniflow/dds/publisher.hpp"
@@ -19,6 +22,7 @@
 #include "omniflow/dds/ros2_type_hash.hpp"
 #include "omniflow/dds_profile.hpp"
 #include "omniflow/message_types.hpp"
+#include "omniflow/scheduler.hpp"
 
 namespace dds = omniflow::dds;
 namespace ros2 = omniflow::ros2;
@@ -225,36 +229,6 @@ TEST_CASE("grid cells carry over: 0 free, 100 blocked, unknown 255 -> -1") {
   CHECK(out.data == std::vector<std::int8_t>{0, 100, -1, -1, 0, 100});
 }
 
-TEST_CASE("the publisher's ring keeps every message in order across its wrap") {
-  dds::MessageRing ring(1024);
-  std::uint32_t next_in = 0, next_out = 0;
-  std::size_t refused = 0;
-  for (int round = 0; round < 500; ++round) {
-    const std::size_t size = 1 + static_cast<std::size_t>((round * 37) % 200);
-    for (int k = 0; k < 3; ++k) {
-      std::uint8_t* slot = ring.reserve(size, next_in);
-      if (slot == nullptr) {
-        ++refused;
-        break;
-      }
-      std::memset(slot, static_cast<int>(next_in & 0xFF), size);
-      ring.commit();
-      ++next_in;
-    }
-    ring.drain([&](std::int64_t time_ns, std::int64_t, std::span<const std::uint8_t> bytes) {
-      CHECK(time_ns == next_out);
-      CHECK(bytes[0] == static_cast<std::uint8_t>(next_out & 0xFF));
-      CHECK(bytes[bytes.size() - 1] == static_cast<std::uint8_t>(next_out & 0xFF));
-      ++next_out;
-    });
-  }
-  CHECK(next_out == next_in);
-  CHECK(next_in > 1000);
-  CHECK(refused < 500);
-  CHECK(ring.reserve(2000, 0) == nullptr);  // larger than the ring: never fits
-  CHECK_FALSE(ring.fits(2000));
-}
-
 TEST_CASE("monitor text: every known type renders, sequences are cut") {
   omniflow::OccupancyGrid grid;
   grid.cells.assign(100, 100);
@@ -331,4 +305,80 @@ TEST_CASE("a ROS 2 profile writer carries its type hash in USER_DATA as rmw_cycl
   }
   CHECK(seen_odom);
   CHECK(seen_state);
+}
+
+TEST_CASE("the publisher delivers every message whichever way its threads wait") {
+  // A 1 kHz counter in realtime mode, published reliably and read in this process: asleep
+  // between messages, polling in a window around each tick, and polling throughout. Each way
+  // must deliver every message once and in order, and dds_health must count them.
+  const std::string spin = GENERATE(std::string("0"), std::string("0.0002"), std::string("0.01"));
+  INFO("publisher_spin_s " << spin);
+  const std::string robot = "publisher_" + std::to_string(getpid()) + "_" +
+                            std::to_string(static_cast<int>(std::stod(spin) * 1e6));
+  std::string errors;
+  auto graph =
+      omniflow::testing::resolve(R"(
+omniflow: 1
+scheduler: {mode: realtime, base_rate_hz: 1000, duration_s: 0.6, threads: 1}
+nodes:
+  - {name: src, plugin: counter_source, rate_hz: 1000, deadline_s: 0}
+  - {name: probe, plugin: scalar_probe, rate_hz: 1000, deadline_s: 0}
+connections: ["src.count -> probe.input"]
+dds:
+  config: )" + (std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/cyclonedds.xml").string() +
+                                     R"(
+  health_rate_hz: 20
+  publish:
+    - {channel: src.count, topic: count, profile: omniflow, reliability: reliable, depth: 1000}
+)",
+                                 errors,
+                                 {"dds.namespace=" + robot, "dds.publisher_spin_s=" + spin});
+  INFO(errors);
+  REQUIRE(graph);
+  const auto participant = dds::create_participant(0, graph->spec.dds.config, "test_dds reader");
+  dds::TopicReader counts(participant.get(), "rt/" + robot + "/count", "omniflow::Scalar", true,
+                          false, 1000);
+  dds::TopicReader topic_health(participant.get(), "rt/" + robot + "/dds_health",
+                                "omniflow::DdsTopicHealth", true, false, 100);
+  omniflow::Scheduler scheduler(std::move(*graph));
+  dds::Publisher publisher(scheduler.graph(), scheduler);
+  // The reader is matched before the first message, so that reliability covers all of them.
+  for (int k = 0; k < 200 && counts.matched_writers() == 0; ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  REQUIRE(counts.matched_writers() == 1);
+  scheduler.set_observer(&publisher);
+  REQUIRE(scheduler.configure().is_ok());
+  REQUIRE(scheduler.start().is_ok());
+  scheduler.run();
+  REQUIRE(scheduler.stop().is_ok());
+  publisher.finish();
+  // Realtime on a loaded machine may skip a release of the counter: it published `produced`.
+  const std::uint64_t produced = scheduler.statistics(0).ticks.load();
+  REQUIRE(scheduler.graph().nodes[0].name == "src");
+  CHECK(produced >= 550);
+  const auto statistics = publisher.statistics();
+  REQUIRE(statistics.front().topic == "rt/" + robot + "/count");
+  CHECK(statistics.front().queued == produced);
+  CHECK(statistics.front().written == produced);
+  CHECK(statistics.front().dropped == 0);
+  std::vector<double> values;
+  for (int k = 0; k < 100 && values.size() < produced; ++k) {
+    for (const auto& sample : counts.take(0.05))
+      values.push_back(dds::decode<omniflow::Scalar>(sample.cdr).value);
+  }
+  REQUIRE(values.size() == produced);
+  for (std::size_t k = 0; k < values.size(); ++k)
+    CHECK(values[k] == static_cast<double>(k));
+  // Written while the run went on, not only by finish(): a thread that never woke would pass
+  // the checks above.
+  std::uint64_t mid_run = 0, final_written = 0;
+  for (const auto& sample : topic_health.take(0.5)) {
+    const auto h = dds::decode<omniflow::DdsTopicHealth>(sample.cdr);
+    if (h.topic != "rt/" + robot + "/count") continue;
+    CHECK(h.dropped == 0);
+    if (h.written > 0 && h.written < produced) ++mid_run;
+    final_written = std::max(final_written, h.written);
+  }
+  CHECK(mid_run >= 3);
+  CHECK(final_written == produced);
 }

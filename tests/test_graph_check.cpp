@@ -200,6 +200,11 @@ TEST_CASE("malformed graphs are reported with location and cause") {
       {"dds: health topic taken", "",
        "dds:\n  publish:\n    - {channel: src.value, topic: health}\n",
        "topic 'rt/health' is published twice", 17, 35},
+      {"dds: publisher health topic taken", "",
+       "dds:\n  publish:\n    - {channel: src.value, topic: dds_health}\n",
+       "topic 'rt/dds_health' is published twice", 17, 35},
+      {"dds: publisher spin out of range", "", "dds:\n  publisher_spin_s: 2\n",
+       "publisher_spin_s must be within [0, 1]", 16, 21},
       {"dds: transient local over best effort", "",
        "dds:\n  publish:\n    - {channel: src.value, topic: v, reliability: best_effort, "
        "durability: transient_local}\n",

@@ -176,13 +176,17 @@ TEST_CASE("publishing on DDS allocates nothing on the scheduler thread") {
   // The default graph's dds: section (state at 50 Hz, map, plan, wheels, tracking, health) with
   // the publisher attached as the CLI attaches it. Its threads and Cyclone's convert and write
   // off the tick's path; what is counted is the scheduler thread: decimation, the ring, the post.
+  // Both ways a publisher thread waits: asleep on its semaphore, and polling.
+  const std::string spin = GENERATE(std::string("0"), std::string("0.01"));
+  INFO("dds.publisher_spin_s=" << spin);
   std::string errors;
   auto graph = omniflow::testing::resolve_file(
       std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_sim.yaml", errors,
-      {"scheduler.threads=1", "mission.report_png=''",
+      {"scheduler.threads=1", "mission.report_png=''", "dds.publisher_spin_s=" + spin,
        "dds.namespace=no_allocation_" + std::to_string(getpid())});
   INFO(errors);
   REQUIRE(graph);
+  CHECK(graph->spec.dds.publisher_spin_s == std::stod(spin));
   omniflow::Scheduler scheduler(std::move(*graph));
   omniflow::dds::Publisher publisher(scheduler.graph(), scheduler);
   scheduler.set_observer(&publisher);

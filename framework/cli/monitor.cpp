@@ -358,7 +358,9 @@ std::string_view node_state_name(NodeState state) {
 /// One frame of the dashboard, from the latest samples.
 std::string dashboard_frame(const std::string& robot, Latest& odom, Latest& goal, Latest& tracking,
                             Latest& plan, Latest& mission,
-                            std::map<std::string, NodeHealth>& health, std::int64_t now) {
+                            std::map<std::string, NodeHealth>& health,
+                            const std::map<std::uint32_t, DdsTopicHealth>& topics,
+                            std::int64_t now) {
   std::string out = fmt::format("omniflow monitor dashboard: robot '{}'\n\n", robot);
   if (const auto o = odom.get<ros2::Odometry>()) {
     const auto yaw = dds::yaw_of(o->pose.pose.orientation);
@@ -414,6 +416,18 @@ std::string dashboard_frame(const std::string& robot, Latest& odom, Latest& goal
   }
   if (health.empty()) out += "(no health yet: it comes once a second)\n";
   out += fmt::format("\ndeadline misses, all nodes: {}\n", misses);
+  if (!topics.empty()) {
+    out += fmt::format("\n{:<28} {:>10} {:>10} {:>8} {:>7} {:>16}\n", "DDS topic", "queued",
+                       "written", "dropped", "failed", "tick->write us");
+    for (const auto& [index, t] : topics) {
+      out += fmt::format(
+          "{:<28} {:>10} {:>10} {:>8} {:>7} {:>16}\n", t.topic, t.queued, t.written, t.dropped,
+          t.failed,
+          t.handoff_p50_ns > 0
+              ? fmt::format("{:.0f}/{:.0f}", t.handoff_p50_ns * 1e-3, t.handoff_p99_ns * 1e-3)
+              : std::string("-"));
+    }
+  }
   return out;
 }
 
@@ -431,12 +445,14 @@ int command_dashboard(dds_entity_t participant, const MonitorOptions& options,
   Latest plan(participant, topics, prefix + "plan");
   Latest health_topic(participant, topics, prefix + "health");
   Latest mission(participant, topics, prefix + "mission");
+  Latest dds_health_topic(participant, topics, prefix + "dds_health");
   if (!health_topic.present() && !odom.present()) {
     fmt::print(stderr, "monitor: no robot '{}' on DDS domain {} within {:g} s\n",
                options.robot_namespace, options.domain_id, options.wait_s);
     return kFailed;
   }
   std::map<std::string, NodeHealth> health;  // keyed by index, so execution order
+  std::map<std::uint32_t, DdsTopicHealth> dds_topics;
   std::int64_t health_since_ns = 0;
   const bool terminal = isatty(STDOUT_FILENO) != 0 && !options.once;
   const std::int64_t first_frame_by =
@@ -456,20 +472,27 @@ int command_dashboard(dds_entity_t participant, const MonitorOptions& options,
       } catch (const std::exception&) {
       }
     }
+    for (const auto& sample : dds_health_topic.update()) {
+      try {
+        const auto t = dds::decode<DdsTopicHealth>(sample.cdr);
+        dds_topics[t.topic_index] = t;
+      } catch (const std::exception&) {
+      }
+    }
     const std::int64_t now = realtime_ns();
     // A whole round of health (every node) is in once 0.2 s have passed since its first.
     const bool ready =
         odom.has_data() && health_since_ns > 0 && now - health_since_ns > 200'000'000;
     if (options.once && (ready || now > first_frame_by)) {
       fmt::print("{}", dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, mission,
-                                       health, now));
+                                       health, dds_topics, now));
       return ready ? kOk : kFailed;
     }
     if (!options.once) {
       // A terminal is redrawn in place; a pipe gets one frame a second.
       fmt::print("{}{}", terminal ? "\x1b[H\x1b[2J" : "---\n",
                  dashboard_frame(options.robot_namespace, odom, goal, tracking, plan, mission,
-                                 health, now));
+                                 health, dds_topics, now));
       std::fflush(stdout);
     }
     struct timespec pause {

@@ -261,7 +261,9 @@ class Parser final {
     dds.location = where(value);
     dds.namespace_location = dds.location;
     for_each_entry(
-        value, "dds", {"enabled", "domain_id", "namespace", "config", "health_rate_hz", "publish"},
+        value, "dds",
+        {"enabled", "domain_id", "namespace", "config", "health_rate_hz", "publisher_spin_s",
+         "publish"},
         [&](const std::string& key, const YAML::Node& v) {
           if (key == "enabled") {
             read(v, key, dds.enabled, "true or false");
@@ -290,6 +292,13 @@ class Parser final {
             if (read(v, key, dds.health_rate_hz, "a rate in Hz") &&
                 !(dds.health_rate_hz >= 0.0 && dds.health_rate_hz <= 100.0)) {
               error(v, "health_rate_hz must be within [0, 100] (0: no health topic)");
+            }
+          } else if (key == "publisher_spin_s") {
+            if (read(v, key, dds.publisher_spin_s, "a time in seconds") &&
+                !(dds.publisher_spin_s >= 0.0 && dds.publisher_spin_s <= 1.0)) {
+              error(v,
+                    "publisher_spin_s must be within [0, 1] (0: the publisher threads sleep "
+                    "as soon as their queues are empty)");
             }
           } else if (key == "publish") {
             parse_dds_publish(v, dds);
@@ -911,6 +920,7 @@ void apply_override(GraphSpec& graph, const std::string& assignment, Diagnostics
     if (key == "domain_id") graph.dds.domain_id = d.domain_id;
     if (key == "namespace") graph.dds.robot_namespace = d.robot_namespace;
     if (key == "health_rate_hz") graph.dds.health_rate_hz = d.health_rate_hz;
+    if (key == "publisher_spin_s") graph.dds.publisher_spin_s = d.publisher_spin_s;
     if (key == "config") graph.dds.config = d.config;
     if (key == "publish") {
       diagnostics.error(here, "--set dds.publish: edit the graph file's dds.publish list instead");
@@ -1368,7 +1378,10 @@ class Resolver final {
     const std::string prefix =
         dds.robot_namespace.empty() ? "rt/" : "rt/" + dds.robot_namespace + "/";
     std::map<std::string, SourceLocation> seen;
-    if (dds.health_rate_hz > 0.0) seen.emplace(prefix + "health", dds.location);
+    if (dds.health_rate_hz > 0.0) {
+      seen.emplace(prefix + "health", dds.location);
+      seen.emplace(prefix + "dds_health", dds.location);
+    }
     for (const DdsTopicSpec& spec : dds.publish) {
       const auto found = std::find(channel_names.begin(), channel_names.end(), spec.channel);
       if (found == channel_names.end()) {

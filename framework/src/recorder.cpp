@@ -10,20 +10,7 @@
 
 namespace omniflow {
 
-/// Ring layout of one message: this header, then the CDR bytes, padded to 8.
-struct Recorder::Entry {
-  std::uint32_t size;  ///< Bytes of payload; kWrap marks "continue at the ring's start".
-  std::uint16_t channel;
-  std::uint16_t reserved;
-  std::uint32_t sequence;  ///< Per recorded channel, from 1.
-  std::int64_t logical_ns;
-  std::int64_t capture_ns;
-};
 namespace {
-constexpr std::uint32_t kWrap = 0xFFFFFFFFU;
-std::size_t padded(std::size_t n) {
-  return (n + 7) / 8 * 8;
-}
 std::int64_t wall_ns() {
   timespec ts{};
   clock_gettime(CLOCK_REALTIME, &ts);
@@ -31,7 +18,8 @@ std::int64_t wall_ns() {
 }
 }  // namespace
 
-Recorder::Recorder(const ResolvedGraph& graph, Options options) : graph_(graph) {
+Recorder::Recorder(const ResolvedGraph& graph, Options options)
+    : graph_(graph), ring_(options.ring_bytes) {
   std::vector<bool> wanted(graph.channels.size(), options.channels.empty());
   for (const std::string& name : options.channels) {
     bool found = false;
@@ -75,7 +63,6 @@ Recorder::Recorder(const ResolvedGraph& graph, Options options) : graph_(graph) 
   }
   if (!writer_->ok()) throw std::runtime_error(writer_->error());
   sequence_.assign(graph.channels.size(), 0);
-  ring_.assign(options.ring_bytes, 0);
   wait_when_full_ = options.wait_when_full;
   if (options.background_writer) thread_ = std::thread([this] { writer_loop(); });
 }
@@ -89,94 +76,49 @@ void Recorder::on_publish(int channel, std::int64_t time_ns, const void* message
   if (mcap_channel < 0) return;
   const MessageTypeInfo& type = *graph_.channels[static_cast<std::size_t>(channel)].type;
   const std::size_t payload = type.serialized_size(message);
-  const std::size_t need = sizeof(Entry) + padded(payload);
-  const std::size_t capacity = ring_.size();
   auto drop = [&] {
     if (first_drop_ns_ < 0) first_drop_ns_ = time_ns;
     dropped_.fetch_add(1, std::memory_order_relaxed);
   };
-  if (need + sizeof(Entry) > capacity) {
+  if (!ring_.fits(payload)) {
     // Larger than the whole ring: it can never fit, however fast the disk. Named for the
     // report (once: the string is built on the first such message only).
     if (oversize_++ == 0) {
       oversize_channel_ = graph_.channel_name(channel);
-      oversize_bytes_ = need;
+      oversize_bytes_ = payload;
     }
     drop();
     return;
   }
-  // Waits (simulated runs) or tells at once (realtime) whether `bytes` more fit in the ring.
+  MessageRing::Header header;
+  header.tag = static_cast<std::uint32_t>(mcap_channel);
+  header.sequence = sequence_[static_cast<std::size_t>(channel)] + 1;
+  header.time_ns = time_ns;
+  header.wall_ns = wall_ns();
+  std::uint8_t* slot = ring_.reserve(payload, header);
+  // Simulated runs wait for the writer thread (time is logical there); realtime ones drop.
   const bool may_wait = wait_when_full_ && thread_.joinable();
-  auto make_room = [&](std::size_t head, std::size_t bytes) {
-    auto fits = [&] {
-      return bytes + sizeof(Entry) <= capacity - (head - tail_.load(std::memory_order_acquire));
-    };
-    if (fits()) return true;
-    if (!may_wait) return false;
-    while (!fits())
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
-    return true;
-  };
-  std::size_t head = head_.load(std::memory_order_relaxed);
-  std::size_t position = head % capacity;
-  if (position + need > capacity) {
-    // No room before the ring's end: publish the wrap on its own first, so that a message
-    // which fits the ring always fits it once the reader has caught up.
-    const std::size_t skip = capacity - position;
-    if (!make_room(head, skip - std::min(skip, sizeof(Entry)))) {
-      drop();
-      return;
-    }
-    if (skip >= sizeof(Entry)) {
-      Entry wrap{kWrap, 0, 0, 0, 0, 0};
-      std::memcpy(ring_.data() + position, &wrap, sizeof wrap);
-    }
-    head += skip;
-    head_.store(head, std::memory_order_release);
-    position = 0;
+  while (slot == nullptr && may_wait) {
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+    slot = ring_.reserve(payload, header);
   }
-  if (!make_room(head, need)) {
+  if (slot == nullptr) {
     drop();
     return;
   }
-  const std::uint32_t sequence = ++sequence_[static_cast<std::size_t>(channel)];
-  Entry entry{static_cast<std::uint32_t>(payload),
-              static_cast<std::uint16_t>(mcap_channel),
-              0,
-              sequence,
-              time_ns,
-              wall_ns()};
-  std::memcpy(ring_.data() + position, &entry, sizeof entry);
-  type.serialize(message, ring_.data() + position + sizeof(Entry));
+  ++sequence_[static_cast<std::size_t>(channel)];
+  type.serialize(message, slot);
+  ring_.commit();
   recorded_.fetch_add(1, std::memory_order_relaxed);
-  head_.store(head + need, std::memory_order_release);
 }
 
 void Recorder::drain() {
-  const std::size_t capacity = ring_.size();
-  std::size_t tail = tail_.load(std::memory_order_relaxed);
-  const std::size_t head = head_.load(std::memory_order_acquire);
-  while (tail < head) {
-    std::size_t position = tail % capacity;
-    if (capacity - position < sizeof(Entry)) {  // too little room for a marker: implicit wrap
-      tail += capacity - position;
-      continue;
-    }
-    Entry entry;
-    std::memcpy(&entry, ring_.data() + position, sizeof entry);
-    if (entry.size == kWrap) {
-      tail += capacity - position;
-      continue;
-    }
+  ring_.drain([&](const MessageRing::Header& header, std::span<const std::uint8_t> payload) {
     // Logical time is the log time (the timeline tools show); capture time is the publish time.
-    writer_->write_message(entry.channel, entry.sequence,
-                           static_cast<std::uint64_t>(entry.logical_ns),
-                           static_cast<std::uint64_t>(entry.capture_ns),
-                           {ring_.data() + position + sizeof(Entry), entry.size});
-    tail += sizeof(Entry) + padded(entry.size);
-    tail_.store(tail, std::memory_order_release);
-  }
-  tail_.store(tail, std::memory_order_release);
+    writer_->write_message(static_cast<std::uint16_t>(header.tag), header.sequence,
+                           static_cast<std::uint64_t>(header.time_ns),
+                           static_cast<std::uint64_t>(header.wall_ns), payload);
+  });
 }
 
 void Recorder::writer_loop() {

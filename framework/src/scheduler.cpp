@@ -110,7 +110,8 @@ struct Scheduler::NodeRuntime {
   std::int64_t commit_tick = 0;
   std::uint64_t release_count = 0;
   TickContext tick{};
-  NodeState state = NodeState::kUnconfigured;
+  /// Atomic: the DDS publisher's health thread reads it while the run goes on.
+  std::atomic<NodeState> state{NodeState::kUnconfigured};
   bool started = false;
   std::string failure;
   int worker = -1;
@@ -350,6 +351,7 @@ Status Scheduler::configure() {
     runtime->job_error.reserve(256);
     nodes_.push_back(std::move(runtime));
   }
+  nodes_ready_.store(true, std::memory_order_release);
   for (auto& runtime : nodes_) {
     const ResolvedNode& spec = *runtime->spec;
     Node* raw = spec.descriptor->create();
@@ -599,7 +601,8 @@ void Scheduler::release(NodeRuntime& node, std::int64_t tick, std::int64_t insta
   node.outstanding = true;
   node.miss_counted = false;
   node.commit_tick = tick + spec.deadline_ticks;
-  node.deadline_wall_ns = realtime_origin_ns_ + node.commit_tick * graph_.base_period_ns;
+  node.deadline_wall_ns = realtime_origin_ns_.load(std::memory_order_relaxed) +
+                          node.commit_tick * graph_.base_period_ns;
   if (spec.is_synchronous() || node.worker < 0) {
     execute(node);
     node.job_state.store(kDone, std::memory_order_relaxed);
@@ -694,13 +697,14 @@ StopReason Scheduler::run(const std::atomic<bool>* stop_request) {
     // Section 6: absolute sleeps on CLOCK_MONOTONIC, so lateness never accumulates.
     const std::int64_t period = graph_.base_period_ns;
     const std::int64_t origin = monotonic_ns() + period;
-    realtime_origin_ns_ = origin - next_tick_ * period;
+    realtime_origin_ns_.store(origin - next_tick_ * period, std::memory_order_release);
+    const std::int64_t tick_zero_ns = origin - next_tick_ * period;
     while (!stop_requested() && !stop_reason_) {
       if (graph_.duration_ticks > 0 && next_tick_ >= graph_.duration_ticks) {
         request_stop(StopReason::kCompleted);
         break;
       }
-      const std::int64_t target = realtime_origin_ns_ + next_tick_ * period;
+      const std::int64_t target = tick_zero_ns + next_tick_ * period;
       if (monotonic_ns() < target) {
         timespec wake{static_cast<time_t>(target / 1'000'000'000),
                       static_cast<long>(target % 1'000'000'000)};

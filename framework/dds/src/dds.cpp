@@ -46,6 +46,7 @@ const dds_topic_descriptor_t* const kDescriptors[] = {
     &omniflow_RemoteRequest_desc,
     &omniflow_CommandStatus_desc,
     &omniflow_MissionStatus_desc,
+    &omniflow_DdsTopicHealth_desc,
     &geometry_msgs_msg_dds__PoseStamped__desc,
     &geometry_msgs_msg_dds__PoseWithCovarianceStamped__desc,
     &nav_msgs_msg_dds__Odometry__desc,
@@ -173,6 +174,14 @@ TopicWriter::TopicWriter(dds_entity_t participant, const std::string& topic,
   writer_ = Entity(checked(dds_create_writer(participant, topic_.get(), q.get(), nullptr),
                            fmt::format("DDS writer on {}", topic)));
   sample_ = std::make_unique<Sample>(*descriptor_);
+  if (descriptor_->m_nkeys == 0) {
+    // A keyless topic has one instance. Unregistered, Cyclone frees it after every write of a
+    // best-effort volatile writer and hands that to its garbage collector thread: a thread
+    // wake inside each dds_write, 9-20 us on a VM instead of 1-2 us. Registered, it stays.
+    dds_instance_handle_t instance = 0;
+    checked(dds_register_instance(writer_.get(), &instance, sample_->get()),
+            fmt::format("DDS instance of {}", topic));
+  }
 }
 
 void TopicWriter::write_cdr(std::span<const std::uint8_t> cdr, std::int64_t source_ns) {

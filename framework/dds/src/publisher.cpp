@@ -1,5 +1,6 @@
 #include "omniflow/dds/publisher.hpp"
 
+#include <sched.h>
 #include <time.h>
 
 #include <algorithm>
@@ -56,6 +57,16 @@ Converter find_converter(std::string_view omniflow_type, std::string_view ros_ty
   return nullptr;
 }
 
+/// A polite busy-wait step: tells the core (and a hyperthread sibling) that this is a spin.
+void spin_pause() {
+#if defined(__x86_64__) || defined(__i386__)
+  for (int k = 0; k < 4; ++k)
+    __builtin_ia32_pause();
+#else
+  std::this_thread::yield();
+#endif
+}
+
 std::int64_t monotonic_ns() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -66,43 +77,6 @@ std::int64_t monotonic_ns() {
 
 bool has_ros_converter(std::string_view omniflow_type, std::string_view ros_type) {
   return find_converter(omniflow_type, ros_type) != nullptr;
-}
-
-// ---------------------------------------------------------------------------------------------
-MessageRing::MessageRing(std::size_t bytes) : buffer_(padded(std::max<std::size_t>(bytes, 64))) {}
-
-std::uint8_t* MessageRing::reserve(std::size_t payload, std::int64_t time_ns,
-                                   std::int64_t wall_ns) {
-  const std::size_t capacity = buffer_.size();
-  const std::size_t need = sizeof(Entry) + padded(payload);
-  if (need + sizeof(Entry) > capacity) return nullptr;
-  std::size_t head = head_.load(std::memory_order_relaxed);
-  const std::size_t tail = tail_.load(std::memory_order_acquire);
-  std::size_t position = head % capacity;
-  std::size_t skip = 0;
-  if (position + need > capacity) skip = capacity - position;  // wrap to the start first
-  if (skip + need + sizeof(Entry) > capacity - (head - tail)) return nullptr;
-  if (skip > 0) {
-    if (skip >= sizeof(Entry)) {
-      const Entry wrap{kWrap, 0, 0, 0};
-      std::memcpy(buffer_.data() + position, &wrap, sizeof wrap);
-    }
-    head += skip;
-    position = 0;
-  }
-  const Entry entry{static_cast<std::uint32_t>(payload), 0, time_ns, wall_ns};
-  std::memcpy(buffer_.data() + position, &entry, sizeof entry);
-  // The wrap marker becomes visible with the entry, in commit(): never alone.
-  pending_head_ = head + need;
-  return buffer_.data() + position + sizeof(Entry);
-}
-
-bool MessageRing::fits(std::size_t payload) const {
-  return 2 * sizeof(Entry) + padded(payload) <= buffer_.size();
-}
-
-void MessageRing::commit() {
-  head_.store(pending_head_, std::memory_order_release);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -132,14 +106,21 @@ struct Publisher::Lane {
   Lane& operator=(const Lane&) = delete;
   std::vector<Topic*> topics;
   sem_t wake;
+  /// Set by the lane's thread before it sleeps; the scheduler thread posts only then.
+  std::atomic<bool> sleeping{false};
+  std::atomic<std::uint64_t> wakeups{0};
   bool health = false;
+  // The lane's thread only: the cadence of what it carries, learnt from the logical stamps.
+  std::int64_t last_time_ns = 0;  ///< Of the newest message drained
+  std::int64_t period_ns = 0;     ///< The shortest gap seen between two messages; 0: none yet
   std::thread thread;
 };
 
 Publisher::Publisher(const ResolvedGraph& graph, const Scheduler& scheduler)
     : graph_(graph),
       scheduler_(scheduler),
-      wait_when_full_(graph.spec.scheduler.mode == SchedulerMode::kSimulated) {
+      wait_when_full_(graph.spec.scheduler.mode == SchedulerMode::kSimulated),
+      spin_ns_(static_cast<std::int64_t>(graph.spec.dds.publisher_spin_s * 1e9)) {
   const DdsSpec& spec = graph.spec.dds;
   // Off the control loop's CPU: Cyclone's threads (made with the first participant) and ours.
   const AvoidCpu off_the_control_cpu(graph.spec.scheduler.mode == SchedulerMode::kRealtime
@@ -194,6 +175,14 @@ Publisher::Publisher(const ResolvedGraph& graph, const Scheduler& scheduler)
     health_->descriptor = &health_->writer->descriptor();
     health_interval_ns_ = static_cast<std::int64_t>(1e9 / spec.health_rate_hz);
     health_last_ticks_.assign(graph.nodes.size(), 0);
+    topic_health_ = std::make_unique<Topic>(64);
+    topic_health_->name = health_->name.substr(0, health_->name.size() - 6) + "dds_health";
+    topic_health_->channel_name = "(scheduler)";
+    topic_health_->type = find_message_type("omniflow.DdsTopicHealth");
+    topic_health_->writer = std::make_unique<TopicWriter>(
+        participant_.get(), topic_health_->name, "omniflow::DdsTopicHealth",
+        WriterQos{true, false, static_cast<int>(topics_.size()) + 2});
+    topic_health_->descriptor = &topic_health_->writer->descriptor();
   }
   for (auto& lane : lanes_) {
     Lane* raw = lane.get();
@@ -220,13 +209,16 @@ void Publisher::on_publish(int channel, std::int64_t time_ns, const void* messag
       topic->next_due_ns = (time_ns / topic->min_interval_ns + 1) * topic->min_interval_ns;
     }
     const std::size_t size = topic->type->serialized_size(message);
-    std::uint8_t* slot = topic->ring.reserve(size, time_ns, wall_ns);
+    MessageRing::Header header;
+    header.time_ns = time_ns;
+    header.wall_ns = wall_ns;
+    std::uint8_t* slot = topic->ring.reserve(size, header);
     // Simulated time is logical: waiting for the publisher costs wall time only, and every
     // message goes out. Realtime runs never wait (a message that fits no ring is dropped too).
     while (slot == nullptr && wait_when_full_ && topic->ring.fits(size)) {
       sem_post(&lanes_[topic->lane]->wake);
       std::this_thread::sleep_for(std::chrono::microseconds(100));
-      slot = topic->ring.reserve(size, time_ns, wall_ns);
+      slot = topic->ring.reserve(size, header);
     }
     if (slot == nullptr) {
       topic->dropped.fetch_add(1, std::memory_order_relaxed);
@@ -235,7 +227,17 @@ void Publisher::on_publish(int channel, std::int64_t time_ns, const void* messag
     topic->type->serialize(message, slot);
     topic->ring.commit();
     topic->queued.fetch_add(1, std::memory_order_relaxed);
-    sem_post(&lanes_[topic->lane]->wake);
+    wake(*lanes_[topic->lane]);
+  }
+}
+
+void Publisher::wake(Lane& lane) {
+  // With the fence in lane_loop: either this load sees the thread's `sleeping`, or the thread's
+  // emptiness check after setting it sees the commit. A message is never left unwoken.
+  std::atomic_thread_fence(std::memory_order_seq_cst);
+  if (lane.sleeping.load(std::memory_order_relaxed)) {
+    lane.wakeups.fetch_add(1, std::memory_order_relaxed);
+    sem_post(&lane.wake);
   }
 }
 
@@ -270,21 +272,34 @@ void Publisher::write(Topic& topic, std::int64_t wall_ns, std::span<const std::u
 bool Publisher::drain(Lane& lane) {
   std::size_t count = 0;
   for (Topic* topic : lane.topics) {
-    count +=
-        topic->ring.drain([&](std::int64_t, std::int64_t wall_ns,
-                              std::span<const std::uint8_t> cdr) { write(*topic, wall_ns, cdr); });
+    count += topic->ring.drain(
+        [&](const MessageRing::Header& header, std::span<const std::uint8_t> cdr) {
+          const std::int64_t gap = header.time_ns - lane.last_time_ns;
+          if (gap > 0) {
+            lane.period_ns = lane.period_ns == 0 ? gap : std::min(lane.period_ns, gap);
+            lane.last_time_ns = header.time_ns;
+          }
+          write(*topic, header.wall_ns, cdr);
+        });
   }
   return count > 0;
 }
 
+bool Publisher::empty(const Lane& lane) const {
+  return std::all_of(lane.topics.begin(), lane.topics.end(),
+                     [](const Topic* topic) { return topic->ring.empty(); });
+}
+
 void Publisher::publish_health() {
+  if (!scheduler_.nodes_ready()) return;  // configure() has not made the nodes yet
   const std::int64_t now = monotonic_ns();
   const double elapsed_s =
       health_last_ns_ > 0 ? static_cast<double>(now - health_last_ns_) * 1e-9 : 0.0;
   for (std::size_t n = 0; n < graph_.nodes.size(); ++n) {
     const NodeStatistics& stats = scheduler_.statistics(static_cast<int>(n));
     NodeHealth health;
-    health.header.stamp_ns = scheduler_.now_ns();
+    health.header.stamp_ns =
+        static_cast<std::int64_t>(scheduler_.instants()) * graph_.base_period_ns;
     health.header.sequence_number = static_cast<std::uint32_t>(n);
     health.node_index = static_cast<std::uint32_t>(n);
     health.node_name = graph_.nodes[n].name;
@@ -303,28 +318,83 @@ void Publisher::publish_health() {
     write(*health_, 0, cdr::serialize(health));
   }
   health_last_ns_ = now;
+  std::uint32_t index = 0;
+  auto send = [&](const Topic& topic) {
+    DdsTopicHealth counters;
+    counters.header.stamp_ns =
+        static_cast<std::int64_t>(scheduler_.instants()) * graph_.base_period_ns;
+    counters.header.sequence_number = index;
+    counters.topic_index = index++;
+    counters.topic = topic.name;
+    counters.channel = topic.channel_name;
+    counters.queued = topic.queued.load(std::memory_order_relaxed);
+    counters.written = topic.written.load(std::memory_order_relaxed);
+    counters.dropped = topic.dropped.load(std::memory_order_relaxed);
+    counters.failed = topic.failed.load(std::memory_order_relaxed);
+    counters.handoff_p50_ns = topic.handoff.percentile_ns(0.5);
+    counters.handoff_p99_ns = topic.handoff.percentile_ns(0.99);
+    topic_health_->queued.fetch_add(1, std::memory_order_relaxed);
+    write(*topic_health_, 0, cdr::serialize(counters));
+  };
+  for (const auto& topic : topics_)
+    send(*topic);
+  send(*health_);
+}
+
+void Publisher::sleep_until(Lane& lane, std::int64_t deadline_monotonic_ns) {
+  lane.sleeping.store(true, std::memory_order_relaxed);
+  std::atomic_thread_fence(std::memory_order_seq_cst);
+  if (empty(lane) && !stopping_.load(std::memory_order_acquire)) {
+    const timespec deadline{static_cast<time_t>(deadline_monotonic_ns / 1'000'000'000),
+                            static_cast<long>(deadline_monotonic_ns % 1'000'000'000)};
+    while (sem_clockwait(&lane.wake, CLOCK_MONOTONIC, &deadline) != 0 && errno == EINTR) {
+    }
+  }
+  lane.sleeping.store(false, std::memory_order_relaxed);
+  while (sem_trywait(&lane.wake) == 0) {  // one drain serves every post
+  }
 }
 
 void Publisher::lane_loop(Lane& lane) {
   std::int64_t next_health = monotonic_ns();
+  std::int64_t last_work = 0;
   while (!stopping_.load(std::memory_order_acquire)) {
-    timespec deadline{};
-    clock_gettime(CLOCK_REALTIME, &deadline);
-    deadline.tv_nsec += 50'000'000;
-    if (deadline.tv_nsec >= 1'000'000'000) {
-      deadline.tv_nsec -= 1'000'000'000;
-      ++deadline.tv_sec;
-    }
-    while (sem_timedwait(&lane.wake, &deadline) != 0 && errno == EINTR) {
-    }
-    while (sem_trywait(&lane.wake) == 0) {  // one drain serves every post
-    }
-    drain(lane);
-    if (lane.health && health_ && monotonic_ns() >= next_health) {
+    const bool worked = drain(lane);
+    const std::int64_t now = monotonic_ns();
+    if (lane.health && health_ && now >= next_health) {
       publish_health();
-      next_health += health_interval_ns_;
-      next_health = std::max(next_health, monotonic_ns());
+      next_health = std::max(next_health + health_interval_ns_, now);
     }
+    if (worked) {
+      last_work = now;
+      // What dds_write woke (a reader on this machine, Cyclone's own threads) runs first, not
+      // after this thread's bookkeeping: the sample is out, nothing here is more urgent.
+      if (spin_ns_ > 0) sched_yield();
+    }
+    if (spin_ns_ > 0) {
+      const std::int64_t origin = scheduler_.realtime_origin_ns();
+      if (origin > 0 && lane.period_ns > spin_ns_) {
+        // Realtime, and the window is shorter than the cadence: poll only around the tick
+        // that should bring the next message (a quarter of the window before it, the rest
+        // after). The timer that opens the window may be late by a wake-up; the window's
+        // lead absorbs it. A window that closes empty falls back to sleeping until a post.
+        const std::int64_t expected = origin + lane.last_time_ns + lane.period_ns;
+        const std::int64_t open = expected - spin_ns_ / 4;
+        const std::int64_t close = open + spin_ns_;
+        if (now < open) {
+          sleep_until(lane, open);
+          continue;
+        }
+        if (now < close) {
+          spin_pause();
+          continue;
+        }
+      } else if (now - last_work < spin_ns_) {
+        spin_pause();  // simulated, or a window as long as the cadence: poll throughout
+        continue;
+      }
+    }
+    sleep_until(lane, now + 50'000'000);  // woken by a commit, finish(), or for health
   }
   drain(lane);
   if (lane.health && health_) publish_health();  // the final state of every node
@@ -351,6 +421,7 @@ std::vector<Publisher::TopicStatistics> Publisher::statistics() const {
   for (const auto& topic : topics_)
     add(*topic);
   if (health_) add(*health_);
+  if (topic_health_) add(*topic_health_);
   return out;
 }
 

@@ -112,6 +112,11 @@ struct DdsSpec {
   std::string robot_namespace;   ///< "robot1": topics rt/robot1/<topic>; empty: rt/<topic>
   std::filesystem::path config;  ///< Cyclone DDS XML; empty: CYCLONEDDS_URI, else Cyclone's
   double health_rate_hz = 1.0;   ///< NodeHealth of every node on <namespace>/health; 0: off
+  /// How long a publisher thread polls its queues instead of sleeping, s (docs/dds.md). 0: it
+  /// sleeps whenever they are empty, and each message costs a thread wake-up (tens of us on a
+  /// VM). In realtime mode, shorter than the fastest topic's period: a window that opens just
+  /// before each tick that should bring a message. Otherwise: after every message, for this long.
+  double publisher_spin_s = 0.0;
   std::vector<DdsTopicSpec> publish;
   SourceLocation location;
   SourceLocation namespace_location;

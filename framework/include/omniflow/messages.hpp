@@ -416,6 +416,36 @@ struct NodeHealth {
   }
 };
 
+/// One DDS topic's publisher counters (rt/<namespace>/dds_health), sent with NodeHealth: a
+/// remote monitor sees what the run drops, not only the end-of-run table.
+struct DdsTopicHealth {
+  static constexpr std::string_view kTypeName = "omniflow.DdsTopicHealth";
+  Header header;
+  std::uint32_t topic_index = 0;    ///< In the graph file's dds.publish order; health last
+  std::string topic;                ///< The DDS topic, "rt/robot1/odom"
+  std::string channel;              ///< "node.port", or "(scheduler)" for the health topic
+  std::uint64_t queued = 0;         ///< Handed from the tick to the publisher thread
+  std::uint64_t written = 0;        ///< dds_write succeeded
+  std::uint64_t dropped = 0;        ///< The queue was full: the publisher thread fell behind
+  std::uint64_t failed = 0;         ///< Conversion or dds_write failed
+  std::int64_t handoff_p50_ns = 0;  ///< From the tick's publish to dds_write's return
+  std::int64_t handoff_p99_ns = 0;
+
+  template <class Visitor>
+  void visit(Visitor&& v) const {
+    v("header", header);
+    v("topic_index", topic_index);
+    v("topic", topic);
+    v("channel", channel);
+    v("queued", queued);
+    v("written", written);
+    v("dropped", dropped);
+    v("failed", failed);
+    v("handoff_p50_ns", handoff_p50_ns);
+    v("handoff_p99_ns", handoff_p99_ns);
+  }
+};
+
 /// One classic CAN frame as it crossed a bus (drivers/can's CanFrame, in a port's terms).
 /// flags: kExtended for a 29-bit id; kError for an error frame, whose id and data carry the
 /// controller's error classes as SocketCAN reports them (linux/can/error.h).
@@ -639,6 +669,7 @@ struct TypeList {};
 using MessageTypes =
     TypeList<Scalar, Image, Pose3, PlanarPose, PlanarTwist, WheelSpeeds, WheelCommand, PointSet,
              OccupancyGrid, Path, FilterState, TrackingStatus, NodeHealth, VisualOdometryStatus,
-             CanFrames, DriveStatus, RemoteCommand, RemoteRequest, CommandStatus, MissionStatus>;
+             CanFrames, DriveStatus, RemoteCommand, RemoteRequest, CommandStatus, MissionStatus,
+             DdsTopicHealth>;
 
 }  // namespace omniflow

@@ -16,6 +16,7 @@
 
 #include "omniflow/graph.hpp"
 #include "omniflow/mcap.hpp"
+#include "omniflow/message_ring.hpp"
 #include "omniflow/scheduler.hpp"
 
 namespace omniflow {
@@ -61,22 +62,19 @@ class Recorder final : public MessageObserver {
   /// The first message larger than the ring: its channel name and its size in bytes.
   const std::string& oversize_channel() const { return oversize_channel_; }
   std::size_t oversize_bytes() const { return oversize_bytes_; }
-  std::size_t ring_bytes() const { return ring_.size(); }
+  std::size_t ring_bytes() const { return ring_.capacity(); }
   /// Empty, or why the file is incomplete (a write failed).
   std::string error() const;
   std::uint64_t bytes_written() const;
 
  private:
-  struct Entry;
   void drain();
   void writer_loop();
 
   const ResolvedGraph& graph_;
   std::vector<int> mcap_channel_;  ///< Per graph channel: MCAP channel id, or -1 if not recorded.
   std::unique_ptr<mcap::Writer> writer_;
-  std::vector<std::uint8_t> ring_;
-  std::atomic<std::size_t> head_{0};  ///< Producer position (bytes written, unwrapped).
-  std::atomic<std::size_t> tail_{0};  ///< Consumer position.
+  MessageRing ring_;
   std::atomic<bool> stopping_{false};
   std::atomic<std::uint64_t> recorded_{0};
   std::atomic<std::uint64_t> dropped_{0};

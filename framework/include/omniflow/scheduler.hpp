@@ -96,6 +96,9 @@ class Scheduler final {
   std::optional<StopReason> stop_reason() const { return stop_reason_; }
   const NodeStatistics& statistics(int node) const;
   NodeState node_state(int node) const;
+  /// Whether statistics() and node_state() may be called, from any thread: true from the
+  /// moment configure() has made every node's record (before the plugins configure).
+  bool nodes_ready() const { return nodes_ready_.load(std::memory_order_acquire); }
   /// Why a node failed, or "".
   const std::string& node_failure(int node) const;
   /// After StopReason::kFinished: which node ended the run and the reason it gave.
@@ -107,7 +110,10 @@ class Scheduler final {
   const DurationHistogram& instant_duration() const { return instant_duration_; }
   /// Realtime mode, after run() began: the CLOCK_MONOTONIC time in ns of logical time 0, so
   /// that a release's wall time is this + its logical time (latency measurements use it).
-  std::int64_t realtime_origin_ns() const { return realtime_origin_ns_; }
+  /// Any thread: 0 until then (and in simulated mode).
+  std::int64_t realtime_origin_ns() const {
+    return realtime_origin_ns_.load(std::memory_order_acquire);
+  }
   /// Realtime mode: instants that started after their time had already passed (catch-up).
   std::uint64_t late_instants() const { return late_instants_.load(std::memory_order_relaxed); }
   /// Set-up problems worth saying loudly (no SCHED_FIFO, no mlockall).
@@ -138,10 +144,12 @@ class Scheduler final {
   std::unique_ptr<WakeUp> job_done_;  ///< Workers wake the scheduler thread waiting for a job.
   MessageObserver* observer_ = nullptr;
   std::int64_t next_tick_ = 0;
-  std::int64_t realtime_origin_ns_ = 0;  ///< CLOCK_MONOTONIC time of tick 0 (realtime).
+  /// CLOCK_MONOTONIC time of tick 0 (realtime); atomic, as the DDS publisher reads it.
+  std::atomic<std::int64_t> realtime_origin_ns_{0};
   std::atomic<std::uint64_t> instants_{0};
   std::optional<StopReason> stop_reason_;
   bool configured_ = false;
+  std::atomic<bool> nodes_ready_{false};
   bool started_ = false;
   bool realtime_ = false;
   DurationHistogram wakeup_latency_;

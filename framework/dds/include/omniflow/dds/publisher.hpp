@@ -3,10 +3,15 @@
 //
 // On the scheduler's thread, at each commit, on_publish() does only this: a decimation test in
 // logical time, the message's CDR into that topic's pre-allocated ring (no allocation, no lock),
-// and a semaphore post that wakes the publisher thread (a futex wake, which never blocks). A
-// full ring drops the message and counts it. Two publisher threads take it from there:
-// conversion to the ROS 2 type, Cyclone's sample, dds_write. Bulk topics (grids, images, paths)
-// have their own thread, so a megabyte map never delays the state stream.
+// and, only when the publisher thread sleeps, a semaphore post to wake it (a futex wake, which
+// never blocks). A full ring drops the message and counts it. Two publisher threads take it
+// from there: conversion to the ROS 2 type, Cyclone's sample, dds_write. Bulk topics (grids,
+// images, paths) have their own thread, so a megabyte map never delays the state stream.
+//
+// With `dds.publisher_spin_s` > 0 a publisher thread polls instead of sleeping: in realtime
+// mode in a window around each tick that should bring a message (its cadence is learnt from
+// the logical stamps), otherwise after every message. That saves the tick's post and the
+// thread's wake-up, which on a VM is most of the time from the tick to the wire.
 #pragma once
 
 #include <semaphore.h>
@@ -23,43 +28,13 @@
 #include "omniflow/dds/ros2_conversions.hpp"
 #include "omniflow/graph.hpp"
 #include "omniflow/histogram.hpp"
+#include "omniflow/message_ring.hpp"
 #include "omniflow/scheduler.hpp"
 
 namespace omniflow::dds {
 
 /// True when the publisher can write `omniflow_type` as `ros_type` (every row of kRosTwins).
 bool has_ros_converter(std::string_view omniflow_type, std::string_view ros_type);
-
-/// Single producer, single consumer ring of variable-size messages: the scheduler thread
-/// writes, one publisher thread reads. Wait-free on both sides.
-class MessageRing final {
- public:
-  explicit MessageRing(std::size_t bytes);
-  /// Reserves room for `payload` bytes stamped `time_ns` (logical) and `wall_ns`
-  /// (CLOCK_REALTIME when it was queued); nullptr when full. commit() publishes.
-  std::uint8_t* reserve(std::size_t payload, std::int64_t time_ns, std::int64_t wall_ns = 0);
-  void commit();
-  /// Whether a message of `payload` bytes can ever fit (an empty ring holds it).
-  bool fits(std::size_t payload) const;
-  /// Calls f(time_ns, wall_ns, span) for each message, oldest first, and frees it.
-  template <class F>
-  std::size_t drain(F&& f);
-  std::size_t capacity() const { return buffer_.size(); }
-
- private:
-  struct Entry {
-    std::uint32_t size;  ///< kWrap: continue at the start.
-    std::uint32_t reserved;
-    std::int64_t time_ns;
-    std::int64_t wall_ns;
-  };
-  static constexpr std::uint32_t kWrap = 0xFFFFFFFFU;
-  static std::size_t padded(std::size_t n) { return (n + 7) / 8 * 8; }
-  std::vector<std::uint8_t> buffer_;
-  std::atomic<std::size_t> head_{0};
-  std::atomic<std::size_t> tail_{0};
-  std::size_t pending_head_ = 0;
-};
 
 class Publisher final : public MessageObserver {
  public:
@@ -98,9 +73,15 @@ class Publisher final : public MessageObserver {
   struct Lane;
   void lane_loop(Lane& lane);
   bool drain(Lane& lane);
+  bool empty(const Lane& lane) const;
+  /// Sleeps on the lane's semaphore until a post or `deadline_monotonic_ns`, unless there is
+  /// work already.
+  void sleep_until(Lane& lane, std::int64_t deadline_monotonic_ns);
   /// `wall_ns`: the DDS source timestamp, the wall time the tick published it.
   void write(Topic& topic, std::int64_t wall_ns, std::span<const std::uint8_t> cdr);
   void publish_health();
+  /// Scheduler thread, after a commit: wakes the lane's thread if it sleeps.
+  void wake(Lane& lane);
   void fail(Topic& topic, const std::string& what);
 
   const ResolvedGraph& graph_;
@@ -108,44 +89,18 @@ class Publisher final : public MessageObserver {
   Entity participant_;
   std::vector<std::unique_ptr<Topic>> topics_;
   std::vector<std::vector<Topic*>> topics_of_channel_;
-  std::unique_ptr<Topic> health_;
+  std::unique_ptr<Topic> health_;        ///< NodeHealth, rt/<ns>/health
+  std::unique_ptr<Topic> topic_health_;  ///< DdsTopicHealth, rt/<ns>/dds_health
   std::int64_t health_interval_ns_ = 0;
   std::vector<std::uint64_t> health_last_ticks_;
   std::int64_t health_last_ns_ = 0;
   std::vector<std::unique_ptr<Lane>> lanes_;
   bool wait_when_full_ = false;
+  std::int64_t spin_ns_ = 0;
   std::atomic<bool> stopping_{false};
   mutable std::mutex error_mutex_;  ///< Publisher threads only, never the scheduler's.
   std::string first_error_;
   bool finished_ = false;
 };
-
-template <class F>
-std::size_t MessageRing::drain(F&& f) {
-  const std::size_t capacity = buffer_.size();
-  std::size_t tail = tail_.load(std::memory_order_relaxed);
-  const std::size_t head = head_.load(std::memory_order_acquire);
-  std::size_t count = 0;
-  while (tail < head) {
-    const std::size_t position = tail % capacity;
-    if (capacity - position < sizeof(Entry)) {
-      tail += capacity - position;
-      continue;
-    }
-    Entry entry;
-    std::memcpy(&entry, buffer_.data() + position, sizeof entry);
-    if (entry.size == kWrap) {
-      tail += capacity - position;
-      continue;
-    }
-    f(entry.time_ns, entry.wall_ns,
-      std::span<const std::uint8_t>(buffer_.data() + position + sizeof(Entry), entry.size));
-    ++count;
-    tail += sizeof(Entry) + padded(entry.size);
-    tail_.store(tail, std::memory_order_release);
-  }
-  tail_.store(tail, std::memory_order_release);
-  return count;
-}
 
 }  // namespace omniflow::dds
