@@ -382,3 +382,44 @@ dds:
   CHECK(mid_run >= 3);
   CHECK(final_written == produced);
 }
+
+TEST_CASE("node health keeps its rate when nothing else is published") {
+  // The health thread's only reason to wake is the health rate itself: 100 Hz, the range's top.
+  const std::string robot = "health_rate_" + std::to_string(getpid());
+  std::string errors;
+  auto graph = omniflow::testing::resolve(R"(
+omniflow: 1
+scheduler: {mode: realtime, base_rate_hz: 1000, duration_s: 0.5, threads: 1}
+nodes:
+  - {name: src, plugin: counter_source, rate_hz: 1000, deadline_s: 0}
+  - {name: probe, plugin: scalar_probe, rate_hz: 1000, deadline_s: 0}
+connections: ["src.count -> probe.input"]
+dds:
+  config: )" + (std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/cyclonedds.xml").string() +
+                                              R"(
+  health_rate_hz: 100
+)",
+                                          errors, {"dds.namespace=" + robot});
+  INFO(errors);
+  REQUIRE(graph);
+  const auto participant = dds::create_participant(0, graph->spec.dds.config, "test_dds health");
+  dds::TopicReader health(participant.get(), "rt/" + robot + "/health", "omniflow::NodeHealth",
+                          true, false, 1000);
+  omniflow::Scheduler scheduler(std::move(*graph));
+  dds::Publisher publisher(scheduler.graph(), scheduler);
+  for (int k = 0; k < 200 && health.matched_writers() == 0; ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  REQUIRE(health.matched_writers() == 1);
+  scheduler.set_observer(&publisher);
+  REQUIRE(scheduler.configure().is_ok());
+  REQUIRE(scheduler.start().is_ok());
+  scheduler.run();
+  REQUIRE(scheduler.stop().is_ok());
+  publisher.finish();
+  int rounds = 0;
+  for (const auto& sample : health.take(0.5)) {
+    if (dds::decode<omniflow::NodeHealth>(sample.cdr).node_name == "src") ++rounds;
+  }
+  // 50 at 100 Hz over 0.5 s; a thread that slept 50 ms at a time would send about 10.
+  CHECK(rounds >= 30);
+}

@@ -394,7 +394,10 @@ void Publisher::lane_loop(Lane& lane) {
         continue;
       }
     }
-    sleep_until(lane, now + 50'000'000);  // woken by a commit, finish(), or for health
+    // Woken by a commit or finish(); the health lane also when its next round is due.
+    std::int64_t wake_at = now + 50'000'000;
+    if (lane.health && health_) wake_at = std::min(wake_at, next_health);
+    sleep_until(lane, wake_at);
   }
   drain(lane);
   if (lane.health && health_) publish_health();  // the final state of every node
