@@ -8,10 +8,13 @@
 
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <thread>
 #include <type_traits>
+#include <vector>
 
 #include "graph_harness.hpp"
 #include "omniflow/cdr.hpp"
@@ -93,6 +96,35 @@ void round_trip_all(omniflow::TypeList<Types...>) {
         }
       }(),
       ...);
+}
+
+/// A 1 kHz counter read by a probe, run in realtime for `duration_s`, with `dds_rest` after the
+/// `dds:` block's config line (the repository's loopback configuration).
+std::optional<omniflow::ResolvedGraph> counter_graph(double duration_s, const std::string& dds_rest,
+                                                     const std::vector<std::string>& overrides,
+                                                     std::string& errors) {
+  return omniflow::testing::resolve(
+      "omniflow: 1\n"
+      "scheduler: {mode: realtime, base_rate_hz: 1000, duration_s: " +
+          std::to_string(duration_s) +
+          ", threads: 1}\n"
+          "nodes:\n"
+          "  - {name: src, plugin: counter_source, rate_hz: 1000, deadline_s: 0}\n"
+          "  - {name: probe, plugin: scalar_probe, rate_hz: 1000, deadline_s: 0}\n"
+          "connections: [\"src.count -> probe.input\"]\n"
+          "dds:\n"
+          "  config: " +
+          (std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/cyclonedds.xml").string() + "\n" +
+          dds_rest,
+      errors, overrides);
+}
+
+/// Waits up to 2 s for the reader to match its writer: reliability covers only what is
+/// written after the match.
+void require_matched(const dds::TopicReader& reader) {
+  for (int k = 0; k < 200 && reader.matched_writers() == 0; ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  REQUIRE(reader.matched_writers() == 1);
 }
 
 }  // namespace
@@ -316,23 +348,12 @@ TEST_CASE("the publisher delivers every message whichever way its threads wait")
   const std::string robot = "publisher_" + std::to_string(getpid()) + "_" +
                             std::to_string(static_cast<int>(std::stod(spin) * 1e6));
   std::string errors;
-  auto graph =
-      omniflow::testing::resolve(R"(
-omniflow: 1
-scheduler: {mode: realtime, base_rate_hz: 1000, duration_s: 0.6, threads: 1}
-nodes:
-  - {name: src, plugin: counter_source, rate_hz: 1000, deadline_s: 0}
-  - {name: probe, plugin: scalar_probe, rate_hz: 1000, deadline_s: 0}
-connections: ["src.count -> probe.input"]
-dds:
-  config: )" + (std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/cyclonedds.xml").string() +
-                                     R"(
-  health_rate_hz: 20
-  publish:
-    - {channel: src.count, topic: count, profile: omniflow, reliability: reliable, depth: 1000}
-)",
-                                 errors,
-                                 {"dds.namespace=" + robot, "dds.publisher_spin_s=" + spin});
+  auto graph = counter_graph(0.6,
+                             "  health_rate_hz: 20\n"
+                             "  publish:\n"
+                             "    - {channel: src.count, topic: count, profile: omniflow, "
+                             "reliability: reliable, depth: 1000}\n",
+                             {"dds.namespace=" + robot, "dds.publisher_spin_s=" + spin}, errors);
   INFO(errors);
   REQUIRE(graph);
   const auto participant = dds::create_participant(0, graph->spec.dds.config, "test_dds reader");
@@ -342,10 +363,7 @@ dds:
                                 "omniflow::DdsTopicHealth", true, false, 100);
   omniflow::Scheduler scheduler(std::move(*graph));
   dds::Publisher publisher(scheduler.graph(), scheduler);
-  // The reader is matched before the first message, so that reliability covers all of them.
-  for (int k = 0; k < 200 && counts.matched_writers() == 0; ++k)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  REQUIRE(counts.matched_writers() == 1);
+  require_matched(counts);
   // Realtime on a loaded machine (a sanitizer build) may skip a release or leave the last
   // commit undone: what counts is what the graph published, counted on its way to the publisher.
   struct Counting final : omniflow::MessageObserver {
@@ -405,19 +423,7 @@ TEST_CASE("node health keeps its rate when nothing else is published") {
   // The health thread's only reason to wake is the health rate itself: 100 Hz, the range's top.
   const std::string robot = "health_rate_" + std::to_string(getpid());
   std::string errors;
-  auto graph = omniflow::testing::resolve(R"(
-omniflow: 1
-scheduler: {mode: realtime, base_rate_hz: 1000, duration_s: 0.5, threads: 1}
-nodes:
-  - {name: src, plugin: counter_source, rate_hz: 1000, deadline_s: 0}
-  - {name: probe, plugin: scalar_probe, rate_hz: 1000, deadline_s: 0}
-connections: ["src.count -> probe.input"]
-dds:
-  config: )" + (std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "config/cyclonedds.xml").string() +
-                                              R"(
-  health_rate_hz: 100
-)",
-                                          errors, {"dds.namespace=" + robot});
+  auto graph = counter_graph(0.5, "  health_rate_hz: 100\n", {"dds.namespace=" + robot}, errors);
   INFO(errors);
   REQUIRE(graph);
   const auto participant = dds::create_participant(0, graph->spec.dds.config, "test_dds health");
@@ -425,9 +431,7 @@ dds:
                           true, false, 1000);
   omniflow::Scheduler scheduler(std::move(*graph));
   dds::Publisher publisher(scheduler.graph(), scheduler);
-  for (int k = 0; k < 200 && health.matched_writers() == 0; ++k)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  REQUIRE(health.matched_writers() == 1);
+  require_matched(health);
   scheduler.set_observer(&publisher);
   REQUIRE(scheduler.configure().is_ok());
   REQUIRE(scheduler.start().is_ok());
