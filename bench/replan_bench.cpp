@@ -105,12 +105,30 @@ struct Goal {
   double x, z;
 };
 
+/// How the path is searched: online jumps, the JPS+ table, or A* with the clearance band.
+enum class Search { kJps, kJpsPlus, kAstarBand };
+
 int run(const omniflow::OccupancyGrid& truth, double resolution_m, const PlanningRules& rules_m,
-        bool with_table, int scratch_every) {
+        Search kind, int scratch_every) {
   const World world = resample(truth, resolution_m);
+  const bool band = kind == Search::kAstarBand;
   const PlanningRules rules{rules_m.unknown_is_blocked,
                             rules_m.unknown_near_blocked_cells / resolution_m,
-                            rules_m.inflation_cells / resolution_m};
+                            rules_m.inflation_cells / resolution_m,
+                            rules_m.unknown_near_blocked_min_cells,
+                            band ? rules_m.clearance_cells / resolution_m : 0.0,
+                            band ? rules_m.clearance_penalty : 0.0F};
+  auto plan = [&](PlanningMap& on, Cell from, Cell to) {
+    switch (kind) {
+      case Search::kJps:
+        return on.search().jump_point_search(from, to);
+      case Search::kJpsPlus:
+        return on.search().jump_point_search_plus(from, to);
+      case Search::kAstarBand:
+        break;
+    }
+    return on.search().astar(from, to, Connectivity::kEight);
+  };
   std::vector<std::uint8_t> values(world.blocked.size(), omniflow::OccupancyGrid::kUnknown);
   // The first map of a size also allocates and builds everything: timed on its own.
   const auto constructed = Clock::now();
@@ -133,8 +151,7 @@ int run(const omniflow::OccupancyGrid& truth, double resolution_m, const Plannin
     searched_changes.push_back(static_cast<double>(map.update(values)));
     update_ms.push_back(ms_since(started));
     const auto queried = Clock::now();
-    const PlanResult path = with_table ? map.search().jump_point_search_plus(start, goal)
-                                       : map.search().jump_point_search(start, goal);
+    const PlanResult path = plan(map, start, goal);
     query_ms.push_back(ms_since(queried));
     total_ms.push_back(ms_since(started));
     if (keyframes == 0) {
@@ -146,7 +163,8 @@ int run(const omniflow::OccupancyGrid& truth, double resolution_m, const Plannin
       const auto fresh_start = Clock::now();
       PlanningMap fresh(world.width, world.height, rules);
       fresh.update(values);
-      const PlanResult fresh_path = fresh.search().jump_point_search_plus(start, goal);
+      const PlanResult fresh_path =
+          band ? plan(fresh, start, goal) : fresh.search().jump_point_search_plus(start, goal);
       scratch_ms.push_back(ms_since(fresh_start));
       ++compared;
       if (fresh_path.status != path.status || !(fresh_path.cells == path.cells)) ++mismatches;
@@ -179,11 +197,14 @@ int run(const omniflow::OccupancyGrid& truth, double resolution_m, const Plannin
   fmt::print(
       "  {:>5.2f} m {:>5}x{:<5} {:<5} {:>4} {:>8.0f} {:>10.0f} {:>7.2f} {:>7.2f} {:>7.2f} {:>7.2f} "
       "{:>7.2f} {:>7.2f} {:>7.1f} {:>8.1f} {:>8.1f}  {}\n",
-      resolution_m, world.width, world.height, with_table ? "JPS+" : "JPS", keyframes,
-      percentile(value_changes, 50), percentile(searched_changes, 50), percentile(update_ms, 50),
-      percentile(query_ms, 50), percentile(total_ms, 50), percentile(total_ms, 99),
-      *std::max_element(total_ms.begin(), total_ms.end()), percentile(update_ms, 99), first_ms,
-      percentile(scratch_ms, 50),
+      resolution_m, world.width, world.height,
+      kind == Search::kJps       ? "JPS"
+      : kind == Search::kJpsPlus ? "JPS+"
+                                 : "A*+cl",
+      keyframes, percentile(value_changes, 50), percentile(searched_changes, 50),
+      percentile(update_ms, 50), percentile(query_ms, 50), percentile(total_ms, 50),
+      percentile(total_ms, 99), *std::max_element(total_ms.begin(), total_ms.end()),
+      percentile(update_ms, 99), first_ms, percentile(scratch_ms, 50),
       scratch_ms.empty() ? 0.0 : *std::max_element(scratch_ms.begin(), scratch_ms.end()),
       reached ? fmt::format("tour done, {} paths = scratch's", compared)
               : std::string("tour NOT done"));
@@ -201,7 +222,7 @@ int main(int argc, char** argv) {
   CLI::App app{"omniflow re-planning benchmark: a changed map to a new path, incrementally"};
   std::string map_file = std::string(OMNIFLOW_SOURCE_DIR) + "/config/maps/warehouse.yaml";
   std::vector<double> resolutions{0.1, 0.05, 0.02};
-  double inflation_m = 0.4, near_m = 0.5;
+  double inflation_m = 0.4, near_m = 0.5, clearance_m = 1.0, clearance_cost = 1.0;
   int scratch_every = 10;
   app.add_option("--map", map_file, "True map (map_server YAML)")->check(CLI::ExistingFile);
   app.add_option("--resolutions", resolutions, "Grid resolutions, m (comma-separated)")
@@ -210,6 +231,11 @@ int main(int argc, char** argv) {
   app.add_option("--inflation-m", inflation_m, "Robot radius")->check(CLI::Range(0.0, 5.0));
   app.add_option("--unknown-near-blocked-m", near_m, "Unknown near an obstacle counts blocked")
       ->check(CLI::Range(0.0, 5.0));
+  app.add_option("--clearance-m", clearance_m,
+                 "The planner's clearance band for the A* rows (clearance_m); 0: no A* rows")
+      ->check(CLI::Range(0.0, 5.0));
+  app.add_option("--clearance-cost", clearance_cost, "Its extra cost per metre (clearance_cost)")
+      ->check(CLI::Range(0.0, 1000.0));
   app.add_option("--scratch-every", scratch_every,
                  "Also plan from scratch every N keyframes (and compare the paths); 0: never")
       ->check(CLI::NonNegativeNumber);
@@ -225,8 +251,8 @@ int main(int argc, char** argv) {
       "Re-planning on a map being built: {} (the tour from the loading bay, everything unknown "
       "at first; a 5 m, 90-degree view ray-cast every 0.3 m)\n"
       "rules: unknown free, unknown within {} m of an obstacle blocked, inflation {} m; "
-      "JPS+. Times in ms; 'changed' per keyframe.\n\n",
-      map_file, near_m, inflation_m);
+      "A*+cl: a clearance band of {} m at cost {}. Times in ms; 'changed' per keyframe.\n\n",
+      map_file, near_m, inflation_m, clearance_m, clearance_cost);
   fmt::print(
       "  {:>7} {:>11} {:<5} {:>4} {:>8} {:>10} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8} "
       "{:>8}\n",
@@ -239,13 +265,19 @@ int main(int argc, char** argv) {
       "max");
   int failures = 0;
   for (const double resolution : resolutions) {
-    for (const bool with_table : {false, true})
-      failures += run(truth, resolution, {false, near_m, inflation_m}, with_table, scratch_every);
+    const PlanningRules rules{false, near_m,      inflation_m,
+                              1,     clearance_m, static_cast<float>(clearance_cost)};
+    for (const Search kind : {Search::kJps, Search::kJpsPlus, Search::kAstarBand}) {
+      if (kind == Search::kAstarBand && clearance_m <= 0.0) continue;
+      failures += run(truth, resolution, rules, kind, scratch_every);
+    }
   }
   fmt::print(
       "\n  JPS: online jumps (what the planner node runs on a map that keeps changing); JPS+: the\n"
-      "  jump table updated in place at every change, then read. 'scratch': a new map, its layers\n"
-      "  and the search built from nothing, then JPS+ (the node before incremental updates).\n"
+      "  jump table updated in place at every change, then read; A*+cl: A* with the clearance\n"
+      "  band kept incrementally (planner.clearance_m). 'scratch': a new map, its layers and the\n"
+      "  search built from nothing, then JPS+ (A* for A*+cl; the node before incremental "
+      "updates).\n"
       "  'first map': the planning map allocated, the first view brought in, the first path;\n"
       "  the other columns are over every later keyframe.\n"
       "  goal (issue 12): at 0.02 m, a changed grid to a new path in at most 5 ms\n");

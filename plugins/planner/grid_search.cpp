@@ -750,7 +750,7 @@ template <class HeapKind, class State, class Heap>
 PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int padded_width,
                            State& state, Heap& heap, std::vector<std::uint32_t>& same_f,
                            std::uint32_t start, std::uint32_t goal, Connectivity connectivity,
-                           bool use_heuristic) {
+                           bool use_heuristic, const float* penalty) {
   PlanResult result;
   const auto pw = static_cast<std::uint32_t>(padded_width);
   const int goal_x = static_cast<int>(goal % pw);
@@ -780,7 +780,8 @@ PlanResult run_heap_search(const std::vector<std::uint8_t>& legal_moves, int pad
       const Move& move = moves.move[static_cast<std::size_t>(std::countr_zero(legal))];
       const auto n = static_cast<std::uint32_t>(static_cast<int>(cell) + move.offset);
       if (state.is_closed(n)) continue;
-      const double g = cell_g + move.cost;
+      // A penalty only adds to a step's cost, so the heuristic stays admissible and consistent.
+      const double g = cell_g + (penalty == nullptr ? move.cost : move.cost * (1.0 + penalty[n]));
       const bool was_open = state.known(n);
       if (!was_open || g < state.g_of(n)) {
         state.set(n, g, cell);
@@ -804,15 +805,16 @@ PlanResult GridSearch::heap_search(Cell start, Cell goal, Connectivity connectiv
   begin_query();
   const std::uint32_t s = padded(start);
   const std::uint32_t g = padded(goal);
+  const float* penalty = penalty_.empty() ? nullptr : penalty_.data();
   auto search = [&](auto& state) {
     using State = std::remove_reference_t<decltype(state)>;
     result = update == HeapUpdate::kDecreaseKey
-                 ? run_heap_search<DecreaseKeyHeap<OpenEntry, State>>(legal_moves_, padded_width_,
-                                                                      state, heap_, same_f_, s, g,
-                                                                      connectivity, use_heuristic)
+                 ? run_heap_search<DecreaseKeyHeap<OpenEntry, State>>(
+                       legal_moves_, padded_width_, state, heap_, same_f_, s, g, connectivity,
+                       use_heuristic, penalty)
                  : run_heap_search<LazyDeletionHeap<OpenEntry>>(legal_moves_, padded_width_, state,
                                                                 heap_, same_f_, s, g, connectivity,
-                                                                use_heuristic);
+                                                                use_heuristic, penalty);
     if (result.status == PlanStatus::kFound) result.cells = cells_of(parent_chain(state, s, g));
   };
   if (closed == ClosedSet::kIndexed) {
@@ -822,7 +824,24 @@ PlanResult GridSearch::heap_search(Cell start, Cell goal, Connectivity connectiv
     HashedState state;
     search(state);
   }
+  if (penalty != nullptr && result.status == PlanStatus::kFound) {
+    // g is the cost; the length is the path's own.
+    result.length = 0.0;
+    for (std::size_t k = 1; k < result.cells.size(); ++k) {
+      const bool diagonal =
+          result.cells[k].x != result.cells[k - 1].x && result.cells[k].y != result.cells[k - 1].y;
+      result.length += diagonal ? std::numbers::sqrt2 : 1.0;
+    }
+  }
   return result;
+}
+
+void GridSearch::set_penalty(Cell cell, float penalty) {
+  if (penalty_.empty()) {
+    if (penalty == 0.0F) return;
+    penalty_.assign(blocked_.size(), 0.0F);
+  }
+  penalty_[padded(cell)] = penalty;
 }
 
 PlanResult GridSearch::astar(Cell start, Cell goal, Connectivity connectivity, ClosedSet closed,

@@ -127,6 +127,13 @@ class GridSearch final {
   /// row by row while it changes. Afterwards every query answers exactly as a search newly built
   /// on the grid would (tested against a rebuild). Allocates nothing once its scratch has grown.
   void update(std::span<const Cell> changed);
+  /// A cost of travel through `cell` on top of its length: a step into it costs its length times
+  /// (1 + penalty). astar() and dijkstra() honour it (their paths are then the cheapest, and
+  /// PlanResult::length stays the geometric length); the jump point searches, astar_list() and
+  /// the JPS+ table do not, since jumping over cells needs uniform costs. Penalties are kept by
+  /// the search, across update(); all are 0 until one is set. `penalty` >= 0.
+  void set_penalty(Cell cell, float penalty);
+  bool has_penalties() const { return !penalty_.empty(); }
   /// Frees the JPS+ table; the next jump_point_search_plus() builds it again. For a grid that
   /// changes faster than it is searched, where keeping the table costs more than the online scan.
   void drop_jump_table() { std::vector<JumpDistances>().swap(jump_table_); }
@@ -237,6 +244,7 @@ class GridSearch final {
   std::uint32_t generation_ = 0;
   std::vector<OpenEntry> heap_;
   std::vector<std::uint32_t> same_f_;  ///< Successors that bypass the heap (see astar()).
+  std::vector<float> penalty_;         ///< Per padded cell (set_penalty()); empty: none.
 };
 
 /// Checks that `cells` is a legal path from start to goal (each step one cell, free cells, no

@@ -40,6 +40,13 @@ constexpr omniflow::ParamDecl kParams[] = {
      "How many blocked cells within unknown_near_blocked_m make an unknown cell blocked: 1, "
      "any; more, only a face of several (one false obstacle in unexplored space then closes no "
      "aisle)"},
+    {"clearance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
+     "A step into a cell within this distance of an obstacle (or of the unknown cells that "
+     "count as one) costs clearance_cost more per metre: paths keep to the middle of a passage "
+     "where it is wide enough, not at the inflation's edge. astar and dijkstra only; 0: off"},
+    {"clearance_cost", ParamType::kDouble, "", "1.0", 0.0, 1000.0, nullptr,
+     "The extra cost per metre inside clearance_m, relative to a metre's length: 1 doubles it, "
+     "so a path may be up to twice as long in the open to stay out of the band"},
 };
 
 constexpr omniflow::PortDecl kPorts[] = {
@@ -86,6 +93,13 @@ class Planner final : public omniflow::Node {
       return omniflow::Status::error("jps is defined here for 8-connected grids; use astar for 4");
     }
     inflation_radius_m_ = p.get_double("inflation_radius_m");
+    clearance_m_ = p.get_double("clearance_m");
+    clearance_cost_ = p.get_double("clearance_cost");
+    if (algorithm_ == Algorithm::kJps && clearance_m_ > 0.0 && clearance_cost_ > 0.0) {
+      return omniflow::Status::error(
+          "clearance_m needs astar or dijkstra: jump point search skips over cells, so it needs "
+          "every cell to cost the same");
+    }
     unknown_is_blocked_ = p.get_bool("unknown_is_blocked");
     unknown_near_blocked_m_ = p.get_double("unknown_near_blocked_m");
     unknown_near_blocked_min_cells_ =
@@ -279,7 +293,8 @@ class Planner final : public omniflow::Node {
           width, height,
           planning::PlanningRules{unknown_is_blocked_, unknown_near_blocked_m_ / map.resolution_m,
                                   inflation_radius_m_ / map.resolution_m,
-                                  unknown_near_blocked_min_cells_});
+                                  unknown_near_blocked_min_cells_, clearance_m_ / map.resolution_m,
+                                  static_cast<float>(clearance_cost_)});
       resolution_m_ = map.resolution_m;
       map_->update(map.cells);
       return map_->searched().cell_count();
@@ -290,6 +305,8 @@ class Planner final : public omniflow::Node {
   Algorithm algorithm_ = Algorithm::kAstar;
   planning::Connectivity connectivity_ = planning::Connectivity::kEight;
   double inflation_radius_m_ = 0.0;
+  double clearance_m_ = 0.0;
+  double clearance_cost_ = 1.0;
   bool unknown_is_blocked_ = true;
   double unknown_near_blocked_m_ = 0.0;
   std::uint32_t unknown_near_blocked_min_cells_ = 1;

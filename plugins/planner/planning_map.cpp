@@ -27,8 +27,10 @@ PlanningMap::Disc PlanningMap::make_disc(double radius) {
 PlanningMap::PlanningMap(int width, int height, const PlanningRules& rules)
     : rules_(rules),
       near_layer_(!rules.unknown_is_blocked && rules.unknown_near_blocked_cells > 0.0),
+      clearance_layer_(rules.clearance_cells > 0.0 && rules.clearance_penalty > 0.0F),
       near_disc_(make_disc(rules.unknown_near_blocked_cells)),
       inflation_disc_(make_disc(rules.inflation_cells)),
+      clearance_disc_(make_disc(rules.clearance_cells)),
       // The starting values are those for which every layer is empty, so nothing is counted
       // here: all unknown where unknown cells are free (a map being built then changes only
       // what has been seen), all free otherwise.
@@ -36,6 +38,8 @@ PlanningMap::PlanningMap(int width, int height, const PlanningRules& rules)
               rules.unknown_is_blocked ? 0 : kUnknown),
       near_counts_(near_layer_ ? values_.size() : 0, 0),
       inflation_counts_(values_.size(), 0),
+      clearance_counts_(clearance_layer_ ? values_.size() : 0, 0),
+      band_(clearance_layer_ ? values_.size() : 0, 0),
       mapped_(width, height),
       searched_(width, height),
       search_(std::make_unique<GridSearch>(searched_)),
@@ -245,12 +249,41 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
 
   // The search: updated in place, or built anew when most of the grid changed (a first map),
   // where a new build is the cheaper of the two. Either answers every query the same way.
-  if (searched_changes_.size() > cells / 4) {
+  const bool rebuilt = searched_changes_.size() > cells / 4;
+  if (rebuilt) {
     search_ = std::make_unique<GridSearch>(searched_);
   } else if (!searched_changes_.empty()) {
     search_->update(searched_changes_);
   }
-  return searched_changes_.size();
+
+  // Layer 3: the clearance band, the search's penalties. A new search starts with none, so
+  // then every cell of the band is set again.
+  std::size_t band_changes = 0;
+  if (clearance_layer_) {
+    next_stamp();
+    candidates_.clear();
+    every_cell = rebuilt || recount_is_cheaper(mapped_flips_.size(), clearance_disc_);
+    if (recount_is_cheaper(mapped_flips_.size(), clearance_disc_)) {
+      recount(clearance_disc_, clearance_counts_,
+              [&](std::size_t i) { return mapped_.blocked(mapped_.cell(i)); });
+    } else {
+      flip_deltas_.clear();
+      for (const std::uint32_t i : mapped_flips_)
+        flip_deltas_.push_back(mapped_.blocked(mapped_.cell(i)) ? 1 : -1);
+      add_discs(clearance_disc_, clearance_counts_, mapped_flips_, flip_deltas_, 1, candidates_);
+    }
+    for_each_candidate([&](std::size_t i) {
+      const std::uint8_t near = clearance_counts_[i] > 0 ? 1 : 0;
+      if (near != band_[i]) {
+        band_[i] = near;
+        search_->set_penalty(searched_.cell(i), near != 0 ? rules_.clearance_penalty : 0.0F);
+        ++band_changes;
+      } else if (rebuilt && near != 0) {
+        search_->set_penalty(searched_.cell(i), rules_.clearance_penalty);
+      }
+    });
+  }
+  return searched_changes_.size() + band_changes;
 }
 
 }  // namespace omniflow::planning

@@ -24,6 +24,11 @@ struct PlanningRules {
   /// more, only near a face of several cells, so that one false obstacle in unexplored space (a
   /// depth that converged wrong) does not close an aisle with its whole disc.
   std::uint32_t unknown_near_blocked_min_cells = 1;
+  /// A clearance band: a step into a cell within this radius of a mapped cell costs
+  /// (1 + clearance_penalty) times its length, so that paths keep to the middle of a passage
+  /// where it is wide enough (as Nav2's inflation cost beyond the inscribed radius). 0: none.
+  double clearance_cells = 0.0;
+  float clearance_penalty = 0.0F;
 };
 
 /// The searched grid as two layers over the occupancy values, each a count per cell of the
@@ -35,6 +40,7 @@ struct PlanningRules {
 ///     mapped(c)    = blocked(v(c)) or (v(c) == 255 and near(c) >= unknown_near_blocked_min_cells)
 ///     inflated(c)  = #{ c' within inflation_cells of c : mapped(c') }
 ///     searched(c)  = inflated(c) > 0
+///     near(c)      = #{ c' within clearance_cells of c : mapped(c') } > 0   (the search's penalty)
 ///
 /// update() diffs the new values against the last ones and carries only the changes through
 /// the layers and into GridSearch::update(), so that the JPS+ table survives a changed map.
@@ -54,7 +60,7 @@ class PlanningMap final {
 
   /// Brings the map to `values` (row-major, width x height, as the constructor's; anything
   /// else is a programming error and throws std::invalid_argument). Returns the number of
-  /// searched cells that changed.
+  /// searched cells that changed, plus those that entered or left the clearance band.
   std::size_t update(std::span<const std::uint8_t> values);
 
   int width() const { return searched_.width(); }
@@ -63,6 +69,10 @@ class PlanningMap final {
   const Grid& searched() const { return searched_; }
   /// Blocked before inflation: the obstacles and the unknown cells next to them.
   const Grid& mapped() const { return mapped_; }
+  /// In the clearance band (its cells carry clearance_penalty in the search).
+  bool in_clearance_band(Cell c) const {
+    return clearance_layer_ && band_[searched_.index(c)] != 0;
+  }
   GridSearch& search() { return *search_; }
 
  private:
@@ -90,9 +100,11 @@ class PlanningMap final {
 
   PlanningRules rules_;
   bool near_layer_;
-  Disc near_disc_, inflation_disc_;
+  bool clearance_layer_;
+  Disc near_disc_, inflation_disc_, clearance_disc_;
   std::vector<std::uint8_t> values_;
-  std::vector<std::uint32_t> near_counts_, inflation_counts_;
+  std::vector<std::uint32_t> near_counts_, inflation_counts_, clearance_counts_;
+  std::vector<std::uint8_t> band_;  ///< Per cell, 1 in the clearance band: what the search holds.
   Grid mapped_, searched_;
   std::unique_ptr<GridSearch> search_;
   // Scratch, kept between updates so that a steady map allocates nothing.

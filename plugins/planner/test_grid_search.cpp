@@ -336,6 +336,51 @@ TEST_CASE("repeated queries give identical paths (deterministic tie-breaking)") 
   CHECK(other.astar({0, 0}, {39, 25}, Connectivity::kEight).cells == first.cells);
 }
 
+TEST_CASE("penalised cells cost more: the cheapest path and its geometric length") {
+  // An open 21 x 9 grid whose rows 0-3 carry a penalty: start and goal on row 2.
+  Grid grid(21, 9);
+  GridSearch search(grid);
+  const Cell start{0, 2}, goal{20, 2};
+  const double straight = search.astar(start, goal, Connectivity::kEight).length;
+  CHECK(straight == Approx(20.0));
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 21; ++x)
+      search.set_penalty({x, y}, 1.0F);
+  REQUIRE(search.has_penalties());
+  // Through the band the 20 steps cost 40; down to row 4 and back costs about 26, so the
+  // cheapest path leaves the band.
+  for (const auto closed : {ClosedSet::kIndexed, ClosedSet::kHashed}) {
+    const PlanResult result = search.astar(start, goal, Connectivity::kEight, closed);
+    REQUIRE(result.status == PlanStatus::kFound);
+    int in_band = 0;
+    for (const Cell c : result.cells)
+      in_band += c.y < 4 ? 1 : 0;
+    CHECK(in_band <= 4);  // the two ends and the steps that leave and rejoin the band
+    std::string why;
+    const double length = validate_path(grid, result.cells, start, goal, Connectivity::kEight, why);
+    CHECK(why.empty());
+    CHECK(result.length == Approx(length).epsilon(1e-12));  // the length, not the cost
+    CHECK(result.length > straight);
+  }
+  // Dijkstra finds a path of the same cost: penalties keep A*'s heuristic admissible.
+  auto cost = [&](const PlanResult& r) {
+    double total = 0.0;
+    for (std::size_t k = 1; k < r.cells.size(); ++k) {
+      const bool diagonal = r.cells[k].x != r.cells[k - 1].x && r.cells[k].y != r.cells[k - 1].y;
+      total += (diagonal ? std::sqrt(2.0) : 1.0) * (r.cells[k].y < 4 ? 2.0 : 1.0);
+    }
+    return total;
+  };
+  const PlanResult a = search.astar(start, goal, Connectivity::kEight);
+  const PlanResult d = search.dijkstra(start, goal, Connectivity::kEight);
+  CHECK(cost(a) == Approx(cost(d)).epsilon(1e-12));
+  // A penalty as high as the detour is long keeps the band only where nothing else is free.
+  for (int x = 0; x < 21; ++x)
+    for (int y = 0; y < 4; ++y)
+      search.set_penalty({x, y}, 0.0F);
+  CHECK(search.astar(start, goal, Connectivity::kEight).length == Approx(straight));
+}
+
 TEST_CASE("inflation blocks every cell within the radius of an obstacle") {
   Grid grid(9, 9);
   grid.set_blocked({4, 4}, true);

@@ -1,5 +1,7 @@
 // The planner node in a graph: metric waypoints on cell centres, inflation, and status codes.
+#include <algorithm>
 #include <cmath>
+#include <string>
 
 #include <catch2/catch.hpp>
 
@@ -240,4 +242,44 @@ TEST_CASE(
   // Beyond the tolerance (inflated, the free cells are two columns away): still refused.
   CHECK(plan("x_m: 0.55, z_m: 0.25", "start_tolerance_m: 0.15, inflation_radius_m: 0.1").status ==
         omniflow::PathStatus::kStartBlocked);
+}
+
+TEST_CASE("clearance_m keeps a path in the middle of a passage and needs astar or dijkstra") {
+  // 20 x 9 cells of 0.1 m: walls along the first and last rows, start and goal beside one.
+  std::string rows = std::string(20, '#');
+  for (int r = 0; r < 7; ++r)
+    rows += "/" + std::string(20, '.');
+  rows += "/" + std::string(20, '#');
+  auto corridor = [&](const std::string& extra) {
+    std::string yaml = graph("x_m: 0.05, z_m: 0.15", "x_m: 1.95, z_m: 0.15", extra);
+    const auto at = yaml.find("rows: \"");
+    yaml.replace(at + 7, yaml.find('"', at + 7) - at - 7, rows);
+    return omniflow::testing::run_graph(yaml);
+  };
+  auto farthest_from_the_wall = [](const omniflow::Path& path) {
+    int row = 0;
+    for (const auto& w : path.waypoints)
+      row = std::max(row, static_cast<int>(std::floor(w.z_m / 0.1)));
+    return row;
+  };
+  const auto hugging = corridor("algorithm: astar");
+  REQUIRE(hugging.error.empty());
+  const omniflow::Path& beside = hugging.paths.at("planner.path").back();
+  REQUIRE(beside.status == omniflow::PathStatus::kValid);
+  CHECK(farthest_from_the_wall(beside) == 1);
+  CHECK(beside.length_m == Approx(1.9));
+  for (const char* algorithm : {"astar", "dijkstra"}) {
+    INFO(algorithm);
+    // Rows 1-3 and 5-7 lie within 0.35 m of a wall: row 4 is the middle, out of the band.
+    const auto centred =
+        corridor(std::string("algorithm: ") + algorithm + ", clearance_m: 0.35, clearance_cost: 1");
+    REQUIRE(centred.error.empty());
+    const omniflow::Path& middle = centred.paths.at("planner.path").back();
+    REQUIRE(middle.status == omniflow::PathStatus::kValid);
+    CHECK(farthest_from_the_wall(middle) == 4);
+    CHECK(middle.length_m > 1.9);  // the length of the path, not its cost
+    CHECK(middle.length_m < 2.5);
+  }
+  const auto refused = corridor("algorithm: jps, clearance_m: 0.3");
+  CHECK_THAT(refused.error, Catch::Contains("clearance_m needs astar or dijkstra"));
 }

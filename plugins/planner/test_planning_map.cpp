@@ -58,9 +58,18 @@ bool same_grid(const Grid& a, const Grid& b) {
 
 TEST_CASE("an updated planning map equals a rebuild, through every layer and the search") {
   const PlanningRules rule_sets[] = {
-      {true, 0.0, 0.0},     {true, 0.0, 2.3},     {false, 0.0, 1.0},
-      {false, 1.5, 0.5},    {false, 3.7, 2.0},    {false, 2.0, 5.0},
-      {false, 1.5, 0.5, 2}, {false, 3.7, 2.0, 3}, {false, 5.0, 4.0, 12},
+      {true, 0.0, 0.0},
+      {true, 0.0, 2.3},
+      {false, 0.0, 1.0},
+      {false, 1.5, 0.5},
+      {false, 3.7, 2.0},
+      {false, 2.0, 5.0},
+      {false, 1.5, 0.5, 2},
+      {false, 3.7, 2.0, 3},
+      {false, 5.0, 4.0, 12},
+      {true, 0.0, 1.0, 1, 3.0, 1.0F},
+      {false, 1.5, 0.5, 2, 2.5, 0.5F},
+      {false, 3.7, 2.0, 3, 6.0, 4.0F},
   };
   std::mt19937 random(11);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -111,6 +120,23 @@ TEST_CASE("an updated planning map equals a rebuild, through every layer and the
         const auto expected = fresh.jump_point_search_plus(start, goal);
         REQUIRE(planned.status == expected.status);
         CHECK((planned.cells == expected.cells));
+        if (rules.clearance_cells > 0.0) {
+          // The band is every cell within the radius of a mapped cell; A* on the updated map
+          // pays exactly the penalties a fresh search given that band pays.
+          const Grid band = inflate(mapped, rules.clearance_cells);
+          bool same_band = true;
+          for (std::size_t i = 0; i < band.cell_count(); ++i) {
+            const Cell c = band.cell(i);
+            same_band = same_band && planning.in_clearance_band(c) == band.blocked(c);
+            if (band.blocked(c)) fresh.set_penalty(c, rules.clearance_penalty);
+          }
+          REQUIRE(same_band);
+          const auto cheapest = planning.search().astar(start, goal, Connectivity::kEight);
+          const auto reference = fresh.astar(start, goal, Connectivity::kEight);
+          REQUIRE(cheapest.status == reference.status);
+          CHECK((cheapest.cells == reference.cells));
+          CHECK(cheapest.length == reference.length);
+        }
         ++rounds;
       }
     }
