@@ -54,6 +54,9 @@ nodes:
     group: localisation
     params:
       planar_motion: true
+      # The simulated tour's heading from the building's lines is left off until the real
+      # building's axes are measured against the world frame (manhattan_axes_yaw_rad).
+      manhattan_heading: false
       camera_height_m: {file: ../config/robot.yaml, key: camera.height_m}
       origin_x_m: 2.0        # where the robot is switched on: the world frame's loading bay
       origin_z_m: 1.5
@@ -77,9 +80,13 @@ nodes:
     deadline_s: 0.05
     group: mapping
     params:
-      algorithm: jps
+      # As graphs/warehouse_vision.yaml, where these were measured (plugins/grid_mapper/README.md).
+      algorithm: astar
+      clearance_m: 1.0
+      clearance_cost: 1.0
       unknown_is_blocked: false
       unknown_near_blocked_m: 0.5
+      unknown_near_blocked_min_cells: 3
       goal_tolerance_m: 0.5
       start_tolerance_m: 1.0
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}

@@ -58,18 +58,23 @@ nodes:
       max_z_m: 20
 
   # Plans on the mapping worker; unexplored cells count as free until seen, except just behind
-  # a mapped obstacle (a rack seen from the aisle goes on behind its face). A goal that the
-  # built map puts in an obstacle (VO's drift, or a false obstacle) moves to the nearest
-  # plannable cell within half a metre; a start in one (after a bump), within a metre.
+  # a mapped face (a rack seen from the aisle goes on behind it; a speck of fewer than 3 cells
+  # casts no such shadow). A goal that the built map puts in an obstacle (VO's drift, or a
+  # false obstacle) moves to the nearest plannable cell within half a metre; a start in one
+  # (after a bump), within a metre. Paths keep 1 m from what is mapped where the passage
+  # allows (the 2.5 m aisles' middle), which needs A*: clearance_m (planner README).
   - name: planner
     plugin: planner
     trigger: goal
     deadline_s: 0.05
     group: mapping
     params:
-      algorithm: jps
+      algorithm: astar
+      clearance_m: 1.0
+      clearance_cost: 1.0
       unknown_is_blocked: false
       unknown_near_blocked_m: 0.5
+      unknown_near_blocked_min_cells: 3
       goal_tolerance_m: 0.5
       start_tolerance_m: 1.0    # an estimate in a mapped obstacle (after a bump) plans its way out
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
@@ -123,12 +128,10 @@ nodes:
     group: localisation
     params:
       planar_motion: true
-      # Beyond the paper, measured but not yet on: the racks' and walls' lines bound the
-      # heading's drift (plugins/direct_vo/README.md, "Heading from the building's lines"). With
-      # it and planner.unknown_near_blocked_min_cells: 3 the tour reached 36 of 40 goals over
-      # seeds 1-10 against 28, but seed 2 touches a rack corner before the first aisle
-      # (plugins/grid_mapper/README.md).
-      manhattan_heading: false
+      # Beyond the paper: the racks' and walls' lines bound the heading's drift
+      # (plugins/direct_vo/README.md, "Heading from the building's lines"). Without it the
+      # tour's estimate ends 0.7-2.2 m off on most seeds (plugins/grid_mapper/README.md).
+      manhattan_heading: true
       camera_height_m: {file: ../config/robot.yaml, key: camera.height_m}
       origin_x_m: 2.0        # the loading bay: where the robot starts
       origin_z_m: 1.5

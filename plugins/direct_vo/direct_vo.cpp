@@ -62,6 +62,10 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
      "...or after this mean translational flow"},
     {"keyframe_min_visible_share", ParamType::kDouble, "", "0.7", 0, 1, nullptr,
      "...or when fewer of the keyframe's points are in view"},
+    {"keyframe_max_brightness_ratio", ParamType::kDouble, "", "2", 1.01, 1e6, nullptr,
+     "New keyframe when the affine brightness gain against the keyframe (alpha of eq. 2) leaves "
+     "[1/ratio, ratio], as DSO counts exposure change: a gain that drifts toward 0 explains the "
+     "image by its mean and no longer constrains the pose"},
     {"min_inlier_share", ParamType::kDouble, "", "0.5", 0, 1, nullptr,
      "Tracking check: share of the visible points that must be inliers"},
     {"min_inliers", ParamType::kInt, "", "60", 6, 100000, nullptr,
@@ -181,6 +185,7 @@ class DirectVoNode final : public omniflow::Node {
     settings_.keyframe_distance_m = p.get_double("keyframe_distance_m");
     settings_.keyframe_parallax_px = p.get_double("keyframe_parallax_px");
     settings_.keyframe_min_visible_share = p.get_double("keyframe_min_visible_share");
+    settings_.keyframe_max_brightness_ratio = p.get_double("keyframe_max_brightness_ratio");
     settings_.min_inlier_share = p.get_double("min_inlier_share");
     settings_.min_inliers = static_cast<int>(p.get_int("min_inliers"));
     settings_.max_residual_rms = p.get_double("max_residual_rms");

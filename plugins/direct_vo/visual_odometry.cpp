@@ -1193,14 +1193,18 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
   result.pose_valid = trusted_pose;
   result.state = state_;
 
-  // Keyframe decision: the paper's distance, the parallax, the share still in view.
+  // Keyframe decision: the paper's distance, the parallax, the share still in view, and the
+  // brightness gain (seen in closed loop: a gain sliding from 0.7 to 0.04 in 30 frames, the
+  // residual explained by beta alone, then lost).
   const double distance_m = pose.translation.norm();
   const double visible_share =
       points_.empty() ? 0.0 : static_cast<double>(mark_visible(pose)) / points_.size();
-  const bool new_keyframe = state_ == VisualOdometryState::kTracking &&
-                            (distance_m > settings_.keyframe_distance_m ||
-                             mean_translational_flow(pose) > settings_.keyframe_parallax_px ||
-                             visible_share < settings_.keyframe_min_visible_share);
+  const bool new_keyframe =
+      state_ == VisualOdometryState::kTracking &&
+      (distance_m > settings_.keyframe_distance_m ||
+       mean_translational_flow(pose) > settings_.keyframe_parallax_px ||
+       visible_share < settings_.keyframe_min_visible_share ||
+       std::abs(std::log(alpha_)) > std::log(settings_.keyframe_max_brightness_ratio));
   if (new_keyframe) {
     // Metric scale: the interval's length from the wheels and the floor's distance below the
     // camera against the map's. The finished keyframe, the interval and the new keyframe's

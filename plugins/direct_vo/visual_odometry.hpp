@@ -61,6 +61,8 @@ struct Settings final {
   double keyframe_distance_m = 0.4;         ///< The paper's rule: a fixed distance travelled.
   double keyframe_parallax_px = 30.0;       ///< Mean translational flow since the keyframe.
   double keyframe_min_visible_share = 0.7;  ///< New keyframe when fewer points are in view.
+  /// New keyframe when the brightness gain alpha leaves [1/ratio, ratio].
+  double keyframe_max_brightness_ratio = 2.0;
   double min_inlier_share = 0.5;            ///< Tracking checks: share of visible points...
   int min_inliers = 60;                     ///< ...and count that must pass the outlier test.
   double max_residual_rms = 15.0;           ///< ...and the inliers' RMS residual, grey levels.

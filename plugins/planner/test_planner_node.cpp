@@ -280,6 +280,21 @@ TEST_CASE("clearance_m keeps a path in the middle of a passage and needs astar o
     CHECK(middle.length_m > 1.9);  // the length of the path, not its cost
     CHECK(middle.length_m < 2.5);
   }
+  // The ranges' edges: no extra cost, or a band that covers every cell, leave the shortest path
+  // (the band then costs every path alike); the largest cost still leaves a path.
+  for (const char* edge : {"clearance_m: 0.35, clearance_cost: 0", "clearance_m: 100",
+                           "clearance_m: 0.35, clearance_cost: 1000"}) {
+    INFO(edge);
+    const auto outcome = corridor(std::string("algorithm: astar, ") + edge);
+    REQUIRE(outcome.error.empty());
+    const omniflow::Path& path = outcome.paths.at("planner.path").back();
+    REQUIRE(path.status == omniflow::PathStatus::kValid);
+    if (std::string(edge).find("1000") == std::string::npos) {
+      CHECK(path.length_m == Approx(1.9));
+    } else {
+      CHECK(farthest_from_the_wall(path) == 4);
+    }
+  }
   const auto refused = corridor("algorithm: jps, clearance_m: 0.3");
   CHECK_THAT(refused.error, Catch::Contains("clearance_m needs astar or dijkstra"));
 }
