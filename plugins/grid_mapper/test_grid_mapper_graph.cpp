@@ -131,9 +131,10 @@ TEST_CASE("the vision tour reaches its first aisle with no collision, on several
   // The first goal is 8 m from the dock, round a pallet and along a rack it sees only at a
   // grazing angle: before the mapper kept such faces, every seed drove into it. Not every seed
   // reaches it yet (the issue's goal): which ones do changes with any change to the noise's
-  // realisation, at a rate of about 5 in 8 (grid_mapper README, "The first aisle's test"). So
-  // this is a rate over eight seeds, with a floor that a change of realisation alone passes
-  // 95 % of the time at that rate, and it says which seeds reached it.
+  // realisation, at a rate of about 7 in 8 since the clearance band and the building's lines
+  // (grid_mapper README, "The first aisle's test"). So this is a rate over eight seeds, with a
+  // floor that a change of realisation alone passes 99 % of the time at that rate (95 % at 5 in
+  // 8, the rate before them), and it says which seeds reached it.
   const std::filesystem::path graph =
       std::filesystem::path(OMNIFLOW_SOURCE_DIR) / "graphs/warehouse_vision.yaml";
   const auto dir = omniflow::testing::make_temp_dir("vision-first-aisle");
@@ -176,7 +177,7 @@ TEST_CASE("the vision tour reaches its first aisle with no collision, on several
   }
   INFO("reached cleanly on " << reached << " of 8 seeds:" << which);
   WARN("the first aisle reached with no collision on " << reached << " of 8 seeds:" << which);
-  CHECK(reached >= 3);
+  CHECK(reached >= 5);
   std::filesystem::remove_all(dir);
 #endif
 }
