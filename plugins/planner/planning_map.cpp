@@ -224,19 +224,24 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
   };
   for_each_candidate(remap);
 
-  // Layer 2: inflation by the robot's radius.
-  next_stamp();
-  candidates_.clear();
-  every_cell = recount_is_cheaper(mapped_flips_.size(), inflation_disc_);
-  if (every_cell) {
-    recount(inflation_disc_, inflation_counts_,
-            [&](std::size_t i) { return mapped_.blocked(mapped_.cell(i)); });
-  } else {
+  // Layers 2 and 3 count the mapped cells within a disc of each cell, anew or from the mapped
+  // cells that flipped; true when counted anew (then any cell may have changed).
+  auto count_mapped = [&](const Disc& disc, std::vector<std::uint32_t>& counts) {
+    next_stamp();
+    candidates_.clear();
+    if (recount_is_cheaper(mapped_flips_.size(), disc)) {
+      recount(disc, counts, [&](std::size_t i) { return mapped_.blocked(mapped_.cell(i)); });
+      return true;
+    }
     flip_deltas_.clear();
     for (const std::uint32_t i : mapped_flips_)
       flip_deltas_.push_back(mapped_.blocked(mapped_.cell(i)) ? 1 : -1);
-    add_discs(inflation_disc_, inflation_counts_, mapped_flips_, flip_deltas_, 1, candidates_);
-  }
+    add_discs(disc, counts, mapped_flips_, flip_deltas_, 1, candidates_);
+    return false;
+  };
+
+  // Layer 2: inflation by the robot's radius.
+  every_cell = count_mapped(inflation_disc_, inflation_counts_);
   searched_changes_.clear();
   auto research = [&](std::size_t i) {
     const bool blocked = inflation_counts_[i] > 0;
@@ -260,18 +265,7 @@ std::size_t PlanningMap::update(std::span<const std::uint8_t> values) {
   // then every cell of the band is set again.
   std::size_t band_changes = 0;
   if (clearance_layer_) {
-    next_stamp();
-    candidates_.clear();
-    every_cell = rebuilt || recount_is_cheaper(mapped_flips_.size(), clearance_disc_);
-    if (recount_is_cheaper(mapped_flips_.size(), clearance_disc_)) {
-      recount(clearance_disc_, clearance_counts_,
-              [&](std::size_t i) { return mapped_.blocked(mapped_.cell(i)); });
-    } else {
-      flip_deltas_.clear();
-      for (const std::uint32_t i : mapped_flips_)
-        flip_deltas_.push_back(mapped_.blocked(mapped_.cell(i)) ? 1 : -1);
-      add_discs(clearance_disc_, clearance_counts_, mapped_flips_, flip_deltas_, 1, candidates_);
-    }
+    every_cell = count_mapped(clearance_disc_, clearance_counts_) || rebuilt;
     for_each_candidate([&](std::size_t i) {
       const std::uint8_t near = clearance_counts_[i] > 0 ? 1 : 0;
       if (near != band_[i]) {
