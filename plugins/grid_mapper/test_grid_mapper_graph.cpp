@@ -17,9 +17,13 @@ namespace {
 #ifdef OMNIFLOW_SANITIZE_BUILD
 constexpr const char* kDuration = "scheduler.duration_s=6";  // ten times slower under ASan
 constexpr std::size_t kMinTruePoses = 5000;
+// Free cells seen by the end: 851 at 6 s and 1349 at 10 s with the graph of 2026-12-22
+// (its paths keep to the middle, so the camera sweeps less of the dock's sides early on).
+constexpr std::ptrdiff_t kMinFreeCells = 500;
 #else
 constexpr const char* kDuration = "scheduler.duration_s=10";
 constexpr std::size_t kMinTruePoses = 9000;
+constexpr std::ptrdiff_t kMinFreeCells = 1000;
 #endif
 
 std::uint8_t cell_at(const omniflow::OccupancyGrid& grid, double x_m, double z_m) {
@@ -72,7 +76,8 @@ TEST_CASE("the vision tour's first seconds: a map built as the robot goes") {
       ++samples;
     }
     CHECK(free_on_path > samples / 2);
-    CHECK(std::count(last.cells.begin(), last.cells.end(), omniflow::OccupancyGrid::kFree) > 1000);
+    CHECK(std::count(last.cells.begin(), last.cells.end(), omniflow::OccupancyGrid::kFree) >
+          kMinFreeCells);
     // VO refreshes the current keyframe's set (one sequence number, one stamp: its image's) and
     // then replaces it with the final version.
     const auto& sets = outcome.point_sets["vo.keyframe_points"];
