@@ -23,6 +23,7 @@
 #include "omniflow/cdr.hpp"
 #include "omniflow/mcap.hpp"
 #include "omniflow/messages.hpp"
+#include "position_matcher.hpp"
 
 namespace {
 
@@ -319,6 +320,34 @@ int main(int argc, char** argv) {
         "|\n",
         c.name, score.built_blocked, score.precision(), score.recall(), 100 * score.length_error,
         100 * score.width_error, 100 * score.ratio_error, at(0.5), at(0.99), us.back());
+  }
+  // Matching each set against the older keyframes' map (match_lag_keyframes), on the same sets:
+  // what it costs the mapping worker on top of integrating, and how often it answers. The sets
+  // were recorded without corrections, so the offsets are VO's own drift against its old map.
+  fmt::print(
+      "\n| match_lag_keyframes | sets matched | corrections | of them x and z | mean offset "
+      "| us/set p50 | p99 | max |\n|---|---|---|---|---|---|---|---|\n");
+  for (const std::uint32_t lag : {5U, 10U, 20U}) {
+    mapping::OlderMapMatcher matcher(base, mapping::MatcherSettings{}, lag);
+    std::vector<double> us;
+    int matched = 0, corrections = 0, both = 0;
+    double offset_sum = 0.0;
+    for (const auto& set : recorded.sets) {
+      const auto start = Clock::now();
+      const auto match = matcher.add(set);
+      us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - start).count());
+      matched += match ? 1 : 0;
+      if (match && match->valid) {
+        ++corrections;
+        both += match->constrained_directions == 2 ? 1 : 0;
+        offset_sum += match->offset.norm();
+      }
+    }
+    std::sort(us.begin(), us.end());
+    auto at = [&](double q) { return us[static_cast<std::size_t>(q * (us.size() - 1))]; };
+    fmt::print("| {} | {} | {} | {} | {:.3f} m | {:.0f} | {:.0f} | {:.0f} |\n", lag, matched,
+               corrections, both, corrections ? offset_sum / corrections : 0.0, at(0.5), at(0.99),
+               us.back());
   }
   return 0;
 }

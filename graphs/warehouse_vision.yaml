@@ -56,6 +56,11 @@ nodes:
       min_z_m: 0
       max_x_m: 30
       max_z_m: 20
+      # Beyond the paper: each keyframe's obstacle points matched against the map of the
+      # keyframes 10 or more older (4 m of travel), and VO's position pulled back onto it
+      # (plugins/grid_mapper/README.md, "Matching keyframes to the map"). Seeds 1-10: 8 of 10
+      # with every goal and no collision, against 5 without.
+      match_lag_keyframes: 10
 
   # Plans on the mapping worker; unexplored cells count as free until seen, except just behind
   # a mapped face (a rack seen from the aisle goes on behind it; a speck of fewer than 3 cells
@@ -174,6 +179,8 @@ connections:
   - camera.image -> vo.image
   - vo.robot_pose -> filter.pose
   - vo.keyframe_points -> mapper.points
+  # Keyframes matched to the older map pull VO's position back onto it (mapper.match_lag_keyframes).
+  - {from: mapper.position_correction, to: vo.position_correction, delay: true}
   - world.grid -> mission.reference_grid
   - robot.true_pose -> mission.true_pose
   - robot.collisions -> mission.collisions

@@ -131,6 +131,11 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
     {"heading_drift_per_keyframe_rad", ParamType::kDouble, "rad", "0.002", 1e-6, 1, nullptr,
      "Standard deviation of VO's heading drift over one keyframe (the heading filter's process "
      "noise)"},
+    {"map_correction_gain", ParamType::kDouble, "", "0.5", 0, 1, nullptr,
+     "Beyond the paper: the share of a position_correction (grid_mapper's match of a keyframe's "
+     "points to the older map) that the next keyframe's position takes"},
+    {"max_map_correction_m", ParamType::kDouble, "m", "0.02", 0, 10, nullptr,
+     "The most one position_correction moves a keyframe (the filter sees VO's pose step)"},
     {"keyframe_points_every_frames", ParamType::kInt, "", "6", 0, 100000, nullptr,
      "Also publish the current keyframe's converged points every this many tracked frames "
      "(same sequence number: a mapper replaces them), so that obstacles ahead are mapped before "
@@ -149,6 +154,10 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"wheel_speeds", PortDirection::kInput, omniflow::WheelSpeeds::kTypeName, false,
      "Encoder wheel speeds: metric scale and motion prior (without them the scale is "
      "arbitrary)"},
+    {"position_correction", PortDirection::kInput, omniflow::PlanarPose::kTypeName, false,
+     "Offsets (world x, z, metres) that move a keyframe's points onto an older map, sequence "
+     "number: that keyframe (grid_mapper's position_correction); the next keyframe takes "
+     "map_correction_gain of each"},
     {"camera_pose", PortDirection::kOutput, omniflow::Pose3::kTypeName, false,
      "The camera's pose in the world frame, metres (child frame: camera), trusted frames only"},
     {"robot_pose", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
@@ -211,6 +220,8 @@ class DirectVoNode final : public omniflow::Node {
     settings_.manhattan.min_contrast = p.get_double("manhattan_min_contrast");
     settings_.manhattan_stddev_rad = p.get_double("manhattan_stddev_rad");
     settings_.heading_drift_per_keyframe_rad = p.get_double("heading_drift_per_keyframe_rad");
+    settings_.map_correction_gain = p.get_double("map_correction_gain");
+    settings_.max_map_correction_m = p.get_double("max_map_correction_m");
     if (settings_.manhattan_heading && !settings_.planar_motion) {
       return omniflow::Status::error(
           "manhattan_heading needs planar_motion: true (the heading it corrects is a turn about "
@@ -237,6 +248,7 @@ class DirectVoNode final : public omniflow::Node {
     kinematics_.emplace(omniflow::omni_kinematics_from(p));
     image_in_ = context.input<omniflow::Image>("image");
     wheels_in_ = context.input<omniflow::WheelSpeeds>("wheel_speeds");
+    correction_in_ = context.input<omniflow::PlanarPose>("position_correction");
     camera_pose_out_ = context.output<omniflow::Pose3>("camera_pose");
     robot_pose_out_ = context.output<omniflow::PlanarPose>("robot_pose");
     points_out_ = context.output<omniflow::PointSet>("keyframe_points");
@@ -261,6 +273,10 @@ class DirectVoNode final : public omniflow::Node {
                           vo_->heading_corrections(), vo_->heading_rejections(),
                           vo_->heading_resets())
             : std::string());
+    if (vo_ && vo_->position_corrections() > 0) {
+      fmt::print(stderr, "direct_vo: {} keyframes moved onto the older map, {:.3f} m in all\n",
+                 vo_->position_corrections(), vo_->position_correction_sum_m());
+    }
     if (frames_ == 0 && lost_is_failure_) {
       // Not one image in the whole run: whatever drove the robot, it was not vision (in
       // realtime, a camera that misses its deadline on every frame delivers none).
@@ -315,6 +331,10 @@ class DirectVoNode final : public omniflow::Node {
           fmt::format("frame {} is {}x{}, the earlier ones {}x{}: one camera per direct_vo node",
                       image.header.sequence_number, image.width_px, image.height_px, vo_->width(),
                       vo_->height()));
+    }
+    if (correction_in_.fresh() && correction_in_.get() != nullptr) {
+      const omniflow::PlanarPose& offset = *correction_in_.get();
+      vo_->offer_position_correction(offset.header.sequence_number, offset.x_m, offset.z_m);
     }
     const vo::GroundPose* odometry = integrate_wheels(image.header.stamp_ns);
     const vo::FrameResult result =
@@ -439,6 +459,7 @@ class DirectVoNode final : public omniflow::Node {
   std::unique_ptr<vo::DirectVisualOdometry> vo_;
   omniflow::Input<omniflow::Image> image_in_;
   omniflow::Input<omniflow::WheelSpeeds> wheels_in_;
+  omniflow::Input<omniflow::PlanarPose> correction_in_;
   omniflow::Output<omniflow::Pose3> camera_pose_out_;
   omniflow::Output<omniflow::PlanarPose> robot_pose_out_;
   omniflow::Output<omniflow::PointSet> points_out_;

@@ -470,6 +470,54 @@ TEST_CASE("metric scale from the wheels: a straight drive comes out in metres") 
   CHECK(last.scale_stddev < 0.05);
 }
 
+TEST_CASE("a map-matching offset moves the next keyframe, by the gain and at most the cap") {
+  vo::Settings s = settings();
+  s.planar_motion = true;
+  s.map_correction_gain = 0.5;
+  s.max_map_correction_m = GENERATE(0.2, 0.03);
+  INFO("cap " << s.max_map_correction_m << " m");
+  // Two runs on the same images: one is offered (0.1, -0.05) m on its second keyframe, then a
+  // stale offset measured on its first; the other nothing.
+  Camera camera_a, camera_b;
+  vo::DirectVisualOdometry corrected(s, 640, 480, Camera::intrinsics());
+  vo::DirectVisualOdometry plain(s, 640, 480, Camera::intrinsics());
+  vo::GroundPose pose{3.0, 5.25, 0.0};
+  const double start_x = pose.x_m;
+  Eigen::Vector2d applied = Eigen::Vector2d::Zero();
+  int corrections = 0;
+  bool offered = false, stale_offered = false;
+  vo::FrameResult a, b;
+  for (int i = 0; i < 240; ++i) {  // 2 m at 0.5 m/s
+    pose.x_m = start_x + 0.5 * i / 60.0;
+    a = corrected.process(camera_a.render(pose).data(), 640, &pose);
+    b = plain.process(camera_b.render(pose).data(), 640, &pose);
+    if (a.keyframe_finished) {
+      applied += a.position_correction_m;
+      corrections += a.position_correction_m.isZero() ? 0 : 1;
+    }
+    if (!offered && a.keyframe_index == 1) {
+      corrected.offer_position_correction(1, 0.1, -0.05);
+      offered = true;
+    } else if (offered && corrections == 1 && !stale_offered) {
+      // Measured on keyframe 1, whose points did not have the correction just applied.
+      corrected.offer_position_correction(1, 0.1, -0.05);
+      stale_offered = true;
+    }
+  }
+  REQUIRE(a.pose_valid);
+  REQUIRE(b.pose_valid);
+  CHECK(corrections == 1);
+  CHECK(corrected.position_corrections() == 1);
+  const Eigen::Vector2d expected = Eigen::Vector2d(0.05, -0.025) *
+                                   std::min(1.0, s.max_map_correction_m / std::hypot(0.05, 0.025));
+  CHECK(applied.x() == Approx(expected.x()).margin(1e-12));
+  CHECK(applied.y() == Approx(expected.y()).margin(1e-12));
+  CHECK(corrected.position_correction_sum_m() == Approx(expected.norm()));
+  // The whole trajectory after it moved by the offset: the run goes on from the shifted keyframe.
+  CHECK(a.robot.x_m - b.robot.x_m == Approx(expected.x()).margin(0.01));
+  CHECK(a.robot.z_m - b.robot.z_m == Approx(expected.y()).margin(0.01));
+}
+
 namespace {
 std::vector<omniflow::evaluation::StampedPose> to_trajectory(
     const std::vector<omniflow::Pose3>& poses) {

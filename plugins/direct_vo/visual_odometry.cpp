@@ -776,6 +776,15 @@ std::optional<HeadingMeasurement> DirectVisualOdometry::measure_heading(
   return manhattan_->measure(ground_pose_of_camera(world_from_camera).theta_rad);
 }
 
+void DirectVisualOdometry::offer_position_correction(std::uint32_t measured_on_keyframe,
+                                                     double dx_m, double dz_m) {
+  if (measured_on_keyframe < corrections_valid_from_keyframe_ || !std::isfinite(dx_m) ||
+      !std::isfinite(dz_m)) {
+    return;
+  }
+  pending_position_correction_ = Eigen::Vector2d(dx_m, dz_m);
+}
+
 // A one-state Kalman filter on the heading's error: VO adds heading_drift_per_keyframe_rad^2 of
 // variance a keyframe, a measurement adds manhattan_stddev_rad^2, and one beyond 3 sigma of both
 // is refused (lines that are not on the building's axes, or too few to tell).
@@ -1217,6 +1226,19 @@ FrameResult DirectVisualOdometry::process(const std::uint8_t* image, int stride_
     world_from_keyframe_.normalize();
     make_keyframe(pose);
     result.heading_correction_rad = correct_heading(result);
+    if (pending_position_correction_) {
+      Eigen::Vector2d step = settings_.map_correction_gain * *pending_position_correction_;
+      const double length = step.norm();
+      if (length > settings_.max_map_correction_m) step *= settings_.max_map_correction_m / length;
+      world_from_keyframe_.translation.x() += step.x();
+      world_from_keyframe_.translation.z() += step.y();
+      result.position_correction_m = step;
+      ++position_corrections_;
+      position_correction_sum_m_ += step.norm();
+      pending_position_correction_.reset();
+      // The new keyframe (index keyframe_index_ + 1 below) is the first whose points have it.
+      corrections_valid_from_keyframe_ = keyframe_index_ + 1;
+    }
     result.world_from_camera = world_from_keyframe_;
     result.robot = ground_pose_of_camera(result.world_from_camera);
     if (correction != 1.0) {

@@ -96,6 +96,10 @@ struct Settings final {
   ManhattanSettings manhattan;
   double manhattan_stddev_rad = 0.007;            ///< One measurement's error.
   double heading_drift_per_keyframe_rad = 0.002;  ///< VO's heading random walk per keyframe.
+  /// Beyond the paper: the share of a map-matching offset (offer_position_correction()) that the
+  /// next keyframe's position takes, and the most it moves for one, metres.
+  double map_correction_gain = 0.5;
+  double max_map_correction_m = 0.02;
 };
 
 struct FrameResult final {
@@ -114,6 +118,8 @@ struct FrameResult final {
   /// (radians; the keyframe is turned by -correction).
   std::optional<HeadingMeasurement> heading_measurement;
   double heading_correction_rad = 0.0;
+  /// The map-matching offset the new keyframe's position took (world x, z; metres).
+  Eigen::Vector2d position_correction_m = Eigen::Vector2d::Zero();
 };
 
 class DirectVisualOdometry final {
@@ -146,6 +152,15 @@ class DirectVisualOdometry final {
     return world_from_keyframe_.translation;
   }
   std::uint32_t current_keyframe_index() const { return keyframe_index_; }
+
+  /// An offset (world x, z, metres) that moves keyframe `measured_on_keyframe`'s points onto an
+  /// older map (grid_mapper's matching). The next new keyframe's position takes
+  /// map_correction_gain of it, at most max_map_correction_m. One measured on a keyframe older
+  /// than the last correction's is stale (its points did not have that correction) and ignored.
+  void offer_position_correction(std::uint32_t measured_on_keyframe, double dx_m, double dz_m);
+  /// Corrections applied since construction, and the sum of their lengths, metres.
+  std::uint64_t position_corrections() const { return position_corrections_; }
+  double position_correction_sum_m() const { return position_correction_sum_m_; }
 
   /// Gives the current keyframe's points the depths of a depth image (metres along the optical
   /// axis, row-major, width x height; 0 or non-finite: unknown), converged, with variance
@@ -290,6 +305,10 @@ class DirectVisualOdometry final {
   double refused_sum_rad_ = 0.0;
   std::uint64_t wheel_overrides_ = 0;
   std::uint64_t heading_corrections_ = 0, heading_rejections_ = 0, heading_resets_ = 0;
+  std::optional<Eigen::Vector2d> pending_position_correction_;
+  std::uint32_t corrections_valid_from_keyframe_ = 0;
+  std::uint64_t position_corrections_ = 0;
+  double position_correction_sum_m_ = 0.0;
   std::vector<std::uint32_t> noise_histogram_;
   double image_noise_ = 0.0;        ///< The current keyframe's measured noise, grey levels.
   double photometric_noise_ = 3.0;  ///< sigma_I in use (settings, or the measured noise).

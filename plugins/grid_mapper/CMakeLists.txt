@@ -1,8 +1,10 @@
 # The mapping is a plain library: the node, the tests and the benchmark drive it directly.
-add_library(omniflow_grid_mapper_core STATIC occupancy_mapper.cpp)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+omniflow_find_opencv(core imgproc)
+add_library(omniflow_grid_mapper_core STATIC occupancy_mapper.cpp position_matcher.cpp)
 target_include_directories(omniflow_grid_mapper_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(omniflow_grid_mapper_core PUBLIC omniflow_plugin_api
-  PRIVATE omniflow_warnings)
+target_link_libraries(omniflow_grid_mapper_core PUBLIC omniflow_plugin_api Eigen3::Eigen
+  PRIVATE omniflow_warnings omniflow::opencv_imgproc omniflow::opencv_core)
 
 omniflow_add_plugin(grid_mapper SOURCES grid_mapper.cpp LIBRARIES omniflow_grid_mapper_core fmt::fmt)
 
@@ -11,6 +13,10 @@ if(OMNIFLOW_BUILD_TESTS)
   target_link_libraries(test_occupancy_mapper PRIVATE omniflow_grid_mapper_core
                         omniflow_catch_main omniflow_warnings)
   catch_discover_tests(test_occupancy_mapper TEST_PREFIX "grid_mapper: " EXTRA_ARGS --warn NoTests)
+  add_executable(test_position_matcher test_position_matcher.cpp)
+  target_link_libraries(test_position_matcher PRIVATE omniflow_grid_mapper_core
+                        omniflow_catch_main omniflow_warnings)
+  catch_discover_tests(test_position_matcher TEST_PREFIX "grid_mapper: " EXTRA_ARGS --warn NoTests)
 endif()
 
 omniflow_add_plugin_test(test_grid_mapper_graph SOURCES test_grid_mapper_graph.cpp

@@ -1,5 +1,6 @@
 // The grid_mapper node: VO's keyframe point sets in, the occupancy grid that the planner plans
 // on out (README.md). The mapping itself is occupancy_mapper.hpp.
+#include <algorithm>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -9,6 +10,7 @@
 
 #include "occupancy_mapper.hpp"
 #include "omniflow/plugin.hpp"
+#include "position_matcher.hpp"
 
 namespace {
 
@@ -59,6 +61,18 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"min_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Initial extents (see min_x_m)"},
     {"max_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Initial extents (see min_x_m)"},
     {"max_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr, "Initial extents (see min_x_m)"},
+    {"match_lag_keyframes", ParamType::kInt, "", "0", 0, 1e6, nullptr,
+     "Beyond the paper: each set's obstacle points are matched against the map of the keyframes "
+     "at least this many older, and the offset that puts them back onto it is published as "
+     "position_correction (README.md, \"Matching keyframes to the map\"); 0: no matching"},
+    {"match_search_m", ParamType::kDouble, "m", "0.3", 0.02, 1, nullptr,
+     "Offsets tried in x and z: [-match_search_m, match_search_m] (searched exhaustively, so the "
+     "time grows as its square: 1 m is 11 times 0.3 m's)"},
+    {"match_inlier_distance_m", ParamType::kDouble, "m", "0.15", 0.001, 10, nullptr,
+     "A point within this distance of an older blocked cell is on a mapped surface"},
+    {"match_min_points", ParamType::kDouble, "", "40", 1, 1e6, nullptr,
+     "Matched points a direction needs before it is corrected (a face constrains only its "
+     "normal)"},
 };
 
 constexpr omniflow::PortDecl kPorts[] = {
@@ -71,6 +85,10 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"full_grid", PortDirection::kOutput, omniflow::OccupancyGrid::kTypeName, false,
      "Every keyframe's evidence, whatever window_keyframes says, at the same instants as grid: "
      "the whole map built, for the report"},
+    {"position_correction", PortDirection::kOutput, omniflow::PlanarPose::kTypeName, false,
+     "With match_lag_keyframes: the offset (world x, z, metres; theta 0) that moves a set's "
+     "obstacle points onto the older keyframes' map, along the directions they constrain; "
+     "sequence number: the keyframe it was measured on. Only when a match was found"},
 };
 
 class GridMapperNode final : public omniflow::Node {
@@ -99,7 +117,14 @@ class GridMapperNode final : public omniflow::Node {
     s.initial_min_z_m = p.get_double("min_z_m");
     s.initial_max_x_m = p.get_double("max_x_m");
     s.initial_max_z_m = p.get_double("max_z_m");
+    lag_keyframes_ = static_cast<std::uint32_t>(p.get_int("match_lag_keyframes"));
+    mapping::MatcherSettings m;
+    m.search_m = p.get_double("match_search_m");
+    m.step_m = std::min(0.01, m.search_m);
+    m.inlier_distance_m = p.get_double("match_inlier_distance_m");
+    m.min_constraining_points = p.get_double("match_min_points");
     try {
+      if (lag_keyframes_ > 0) matcher_.emplace(s, m, lag_keyframes_);
       mapper_.emplace(s);
       if (s.window_keyframes > 0) {
         s.window_keyframes = 0;
@@ -111,6 +136,7 @@ class GridMapperNode final : public omniflow::Node {
     points_in_ = context.input<omniflow::PointSet>("points");
     grid_out_ = context.output<omniflow::OccupancyGrid>("grid");
     full_grid_out_ = context.output<omniflow::OccupancyGrid>("full_grid");
+    correction_out_ = context.output<omniflow::PlanarPose>("position_correction");
     return omniflow::Status::ok();
   }
 
@@ -137,6 +163,22 @@ class GridMapperNode final : public omniflow::Node {
       }
       ++sets_;
       changed = true;
+      if (matcher_) {
+        const std::optional<mapping::PositionMatch> match = matcher_->add(set);
+        matched_sets_ += match ? 1 : 0;
+        if (match && match->valid) {
+          omniflow::PlanarPose& correction = correction_out_.write();
+          correction.header = {context.time_ns, set.header.sequence_number,
+                               omniflow::Frame::kWorld};
+          correction.x_m = match->offset.x();
+          correction.z_m = match->offset.y();
+          correction.theta_rad = 0.0;
+          ++corrections_;
+          correction_sum_m_ += match->offset.norm();
+          correction_max_m_ = std::max(correction_max_m_, match->offset.norm());
+          both_directions_ += match->constrained_directions == 2 ? 1 : 0;
+        }
+      }
     }
     if (changed) {
       const omniflow::Header header{context.time_ns, static_cast<std::uint32_t>(sets_),
@@ -169,6 +211,13 @@ class GridMapperNode final : public omniflow::Node {
                full_mapper_ ? fmt::format("; the planning grid holds the newest {} ({} forgotten)",
                                           mapper_->keyframes(), mapper_->keyframes_forgotten())
                             : std::string());
+    if (matcher_) {
+      fmt::print(stderr,
+                 "grid_mapper: matched {} sets against the keyframes {} or more older: {} "
+                 "corrections ({} in both x and z), mean {:.3f} m, largest {:.3f} m\n",
+                 matched_sets_, lag_keyframes_, corrections_, both_directions_,
+                 corrections_ ? correction_sum_m_ / corrections_ : 0.0, correction_max_m_);
+    }
     return omniflow::Status::ok();
   }
 
@@ -180,6 +229,11 @@ class GridMapperNode final : public omniflow::Node {
   std::optional<std::uint64_t> last_channel_sequence_;
   omniflow::Input<omniflow::PointSet> points_in_;
   omniflow::Output<omniflow::OccupancyGrid> grid_out_, full_grid_out_;
+  omniflow::Output<omniflow::PlanarPose> correction_out_;
+  std::uint32_t lag_keyframes_ = 0;
+  std::optional<mapping::OlderMapMatcher> matcher_;
+  std::uint64_t matched_sets_ = 0, corrections_ = 0, both_directions_ = 0;
+  double correction_sum_m_ = 0.0, correction_max_m_ = 0.0;
 };
 
 }  // namespace
