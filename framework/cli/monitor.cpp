@@ -526,7 +526,12 @@ int command_snapshot(dds_entity_t participant, const MonitorOptions& options) {
     plan.update();
     odom.update();
     goal.update();
-    if (map.has_data() && (odom.has_data() || !odom.present())) break;
+    // The plan and goal are waited for too, until the first wait is over: a slow machine (the
+    // sanitizer build) delivers the map and pose well before the goal, and a robot with no goal
+    // never sends one.
+    const auto ready = [](const Latest& topic) { return topic.has_data() || !topic.present(); };
+    const bool optional_ready = (ready(plan) && ready(goal)) || realtime_ns() > end;
+    if (map.has_data() && ready(odom) && optional_ready) break;
     struct timespec pause {
       0, 20'000'000
     };

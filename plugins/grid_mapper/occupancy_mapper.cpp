@@ -129,8 +129,7 @@ void OccupancyMapper::collect(const Point3& viewpoint, std::span<const Point3> p
     const double range = std::hypot(dx, dz);
     if (range > settings_.max_range_m) continue;
     if (height < -settings_.floor_tolerance_m) continue;
-    const bool floor = height < settings_.min_height_m;
-    const bool hit = !floor && height <= settings_.max_height_m;
+    const bool hit = is_obstacle_point(settings_, viewpoint, point);
     const CellIndex last = cell_of(px, pz);
     if (hit) {
       out.push_back({last, 1, 0});

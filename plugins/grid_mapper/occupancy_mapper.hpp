@@ -2,6 +2,7 @@
 // carved along the camera rays. A plain class: the node, the tests and the benchmark drive it.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <span>
@@ -49,6 +50,18 @@ struct MapperSettings final {
   double initial_min_x_m = 0.0, initial_min_z_m = 0.0;
   double initial_max_x_m = 0.0, initial_max_z_m = 0.0;
 };
+
+/// Whether a point (world frame, y down) is an obstacle point: inside the height band and within
+/// the range of its viewpoint. The map counts these as hits and the matcher matches them, so the
+/// two agree on what an obstacle is.
+inline bool is_obstacle_point(const MapperSettings& settings, const Point3& viewpoint,
+                              const Point3& point) {
+  const double height = -point.y_m;
+  const double range = std::hypot(point.x_m - viewpoint.x_m, point.z_m - viewpoint.z_m);
+  // Written so that a NaN anywhere fails every comparison and the point is left out.
+  return height >= settings.min_height_m && height <= settings.max_height_m &&
+         range <= settings.max_range_m;
+}
 
 /// The lattice of eq. 5: cell (h, v) = (floor(x / H), floor(z / V)), in whole cells of the world.
 struct CellIndex final {

@@ -196,12 +196,8 @@ std::optional<PositionMatch> OlderMapMatcher::add(const PointSet& set) {
     return std::nullopt;
   obstacle_points_.clear();
   for (const Point3& point : set.points) {
-    const double height = -point.y_m;
-    const double range = std::hypot(point.x_m - set.viewpoint.x_m, point.z_m - set.viewpoint.z_m);
-    if (height >= mapper_settings_.min_height_m && height <= mapper_settings_.max_height_m &&
-        range <= mapper_settings_.max_range_m) {
+    if (is_obstacle_point(mapper_settings_, set.viewpoint, point))
       obstacle_points_.emplace_back(point.x_m, point.z_m);
-    }
   }
   return matcher_.match(obstacle_points_);
 }
