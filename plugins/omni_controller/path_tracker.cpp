@@ -53,6 +53,11 @@ bool PathTracker::remaining_path_blocked(const OccupancyGrid& grid, double x_m, 
   const long reach = static_cast<long>(std::ceil(clearance / resolution));
   const long width = grid.width_cells;
   const long height = grid.height_cells;
+  // The cell the robot stands in counts for nothing: a plan from a start in an obstacle (a false
+  // one, or an estimate that drifted into one) begins there on its way out, and asking again
+  // would bring the same plan back.
+  const long robot_c = static_cast<long>(std::floor((x_m - grid.origin_x_m) / resolution));
+  const long robot_r = static_cast<long>(std::floor((z_m - grid.origin_z_m) / resolution));
   for (std::size_t k = index_; k < path_.size(); ++k) {
     const double px = path_[k].x_m;
     const double pz = path_[k].z_m;
@@ -63,6 +68,7 @@ bool PathTracker::remaining_path_blocked(const OccupancyGrid& grid, double x_m, 
         const std::uint8_t cell = grid.cells[static_cast<std::size_t>(r) * grid.width_cells +
                                              static_cast<std::size_t>(c)];
         if (cell == OccupancyGrid::kUnknown || cell < OccupancyGrid::kBlocked) continue;
+        if (c == robot_c && r == robot_r) continue;
         const bool under = c == c0 && r == r0;
         if (!under && !overlaps(px, pz, c, r)) continue;
         if (clearance > 0.0 && overlaps(x_m, z_m, c, r)) continue;

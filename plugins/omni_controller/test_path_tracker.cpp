@@ -1,7 +1,9 @@
 // Fig. 4 in closed loop with an ideal omni base (the pose integrates the commanded twist):
 // straight runs without stopping, rotation in place at turns, arrival, re-plan requests.
 #include <cmath>
+#include <cstdint>
 #include <numbers>
+#include <utility>
 #include <vector>
 
 #include <catch2/catch.hpp>
@@ -45,6 +47,16 @@ Run drive(PathTracker& tracker, Base base, int steps, double dt = 0.01) {
   }
   run.end = base;
   return run;
+}
+
+/// A grid of 0.1 m cells, `width` wide, from its cells row by row.
+omniflow::OccupancyGrid grid_of(std::uint32_t width, std::vector<std::uint8_t> values) {
+  omniflow::OccupancyGrid grid;
+  grid.width_cells = width;
+  grid.height_cells = static_cast<std::uint32_t>(values.size()) / width;
+  grid.resolution_m = 0.1;
+  grid.cells = std::move(values);
+  return grid;
 }
 
 std::vector<Waypoint> cells(const std::vector<std::pair<double, double>>& centres) {
@@ -142,11 +154,7 @@ TEST_CASE("straying beyond the allowed deviation stops the robot and asks once f
 TEST_CASE("a map that blocks the rest of the path is noticed, one behind the robot is not") {
   PathTracker tracker(TrackerParameters{});
   tracker.set_path(cells({{0.05, 0.05}, {0.15, 0.05}, {0.25, 0.05}, {0.35, 0.05}}));
-  omniflow::OccupancyGrid grid;
-  grid.width_cells = 4;
-  grid.height_cells = 1;
-  grid.resolution_m = 0.1;
-  grid.cells = {0, 0, 0, omniflow::OccupancyGrid::kBlocked};
+  omniflow::OccupancyGrid grid = grid_of(4, {0, 0, 0, omniflow::OccupancyGrid::kBlocked});
   CHECK(tracker.remaining_path_blocked(grid, 0.05, 0.05));
   grid.cells = {omniflow::OccupancyGrid::kBlocked, 0, 0, 0};
   Base base{0.05, 0.05, 0.0};
@@ -155,6 +163,19 @@ TEST_CASE("a map that blocks the rest of the path is noticed, one behind the rob
   CHECK_FALSE(tracker.remaining_path_blocked(grid, base.x, base.z));
   grid.cells = {0, 0, omniflow::OccupancyGrid::kUnknown, 0};
   CHECK_FALSE(tracker.remaining_path_blocked(grid, base.x, base.z));  // unknown: not known blocked
+}
+
+TEST_CASE("the blocked cell the robot stands in does not ask for a plan that starts there") {
+  // The planner's way out of a start in an obstacle begins in the robot's own cell (a false
+  // obstacle, or an estimate that drifted into one): asking again would bring it back.
+  PathTracker tracker(TrackerParameters{});
+  tracker.set_path(cells({{0.05, 0.05}, {0.15, 0.05}, {0.25, 0.05}, {0.35, 0.05}}));
+  omniflow::OccupancyGrid grid = grid_of(4, {omniflow::OccupancyGrid::kBlocked, 0, 0, 0});
+  CHECK_FALSE(tracker.remaining_path_blocked(grid, 0.04, 0.05));
+  // Once the robot has left it, the same cell under a remaining waypoint counts again.
+  CHECK(tracker.remaining_path_blocked(grid, 0.12, 0.05));
+  grid.cells = {omniflow::OccupancyGrid::kBlocked, 0, omniflow::OccupancyGrid::kBlocked, 0};
+  CHECK(tracker.remaining_path_blocked(grid, 0.04, 0.05));  // one further on still does
 }
 
 TEST_CASE("with a clearance, an obstacle beside the path blocks it, one against the robot not") {
@@ -167,11 +188,7 @@ TEST_CASE("with a clearance, an obstacle beside the path blocks it, one against 
   for (int c = 0; c < 10; ++c)
     line.push_back({0.05 + 0.1 * c, 0.05});
   tracker.set_path(cells(line));
-  omniflow::OccupancyGrid grid;
-  grid.width_cells = 10;
-  grid.height_cells = 4;
-  grid.resolution_m = 0.1;
-  grid.cells.assign(40, 0);
+  omniflow::OccupancyGrid grid = grid_of(10, std::vector<std::uint8_t>(40, 0));
   grid.cells[2 * 10 + 7] = omniflow::OccupancyGrid::kBlocked;
   CHECK(tracker.remaining_path_blocked(grid, 0.05, 0.05));
   // Out of reach: the same obstacle in row 3 is 0.25 m from the line.

@@ -17,4 +17,4 @@ if(OMNIFLOW_BUILD_TESTS)
 endif()
 
 omniflow_add_plugin(planner SOURCES planner.cpp LIBRARIES omniflow_grid_search)
-omniflow_add_plugin_test(test_planner_node SOURCES test_planner_node.cpp PLUGINS planner)
+omniflow_add_plugin_test(test_planner_node SOURCES test_planner_node.cpp PLUGINS planner omni_controller)

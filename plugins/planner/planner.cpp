@@ -47,12 +47,33 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"clearance_cost", ParamType::kDouble, "", "1.0", 0.0, 1000.0, nullptr,
      "The extra cost per metre inside clearance_m, relative to a metre's length: 1 doubles it, "
      "so a path may be up to twice as long in the open to stay out of the band"},
+    {"replan_blocked_path", ParamType::kBool, "", "false", 0, 0, nullptr,
+     "Plan again, to the same goal, when a new map puts a waypoint still ahead of the "
+     "controller (tracking.waypoint_index on) in a cell this planner counts as blocked "
+     "(inflation and unknown_near_blocked included), beyond inflation_radius_m of the robot; only "
+     "a path found is sent. Needs rate_hz (it plans on a new goal then, not at every release) and "
+     "the controller's status on tracking"},
+    {"replan_min_interval_s", ParamType::kDouble, "s", "0.0", 0.0, 3600.0, nullptr,
+     "replan_blocked_path waits this long after a path it sent before it sends another for "
+     "the same goal: a map being built keeps blocking the path just found, and each new path "
+     "restarts the controller's tracking at its first waypoint"},
+    {"simplify_path", ParamType::kBool, "", "false", 0, 0, nullptr,
+     "Send only the cells where the path turns: a cell centre is left out when the straight "
+     "line past it crosses only free cells, and enters the clearance band only where the path "
+     "already ran in it. Fig. 4's tracker turns on the spot at each waypoint whose next heading "
+     "differs; an 8-connected path off the grid's axes is a staircase of such turns"},
+    {"replan_lookahead_m", ParamType::kDouble, "m", "0.0", 0.0, 1000.0, nullptr,
+     "replan_blocked_path looks this far along the path ahead of the controller's target "
+     "waypoint; 0: to the goal. Far ahead, a map being built keeps changing what the path "
+     "crosses, and re-planning for it changes the path the robot is following"},
 };
 
 constexpr omniflow::PortDecl kPorts[] = {
     {"grid", PortDirection::kInput, omniflow::OccupancyGrid::kTypeName, true, "Map, world frame"},
     {"pose", PortDirection::kInput, omniflow::PlanarPose::kTypeName, true, "Where the robot is"},
     {"goal", PortDirection::kInput, omniflow::PlanarPose::kTypeName, true, "Where it should go"},
+    {"tracking", PortDirection::kInput, omniflow::TrackingStatus::kTypeName, false,
+     "The controller's progress along the path (replan_blocked_path)"},
     {"path", PortDirection::kOutput, omniflow::Path::kTypeName, false,
      "Cell centres from the robot's cell to the goal's, world frame, with length_m; status: valid, "
      "no path, start blocked, goal blocked, out of map, no map or no pose (then no waypoints); "
@@ -104,20 +125,53 @@ class Planner final : public omniflow::Node {
     unknown_near_blocked_m_ = p.get_double("unknown_near_blocked_m");
     unknown_near_blocked_min_cells_ =
         static_cast<std::uint32_t>(p.get_int("unknown_near_blocked_min_cells"));
+    replan_blocked_path_ = p.get_bool("replan_blocked_path");
+    replan_lookahead_m_ = p.get_double("replan_lookahead_m");
+    simplify_path_ = p.get_bool("simplify_path");
+    replan_min_interval_ns_ =
+        static_cast<std::int64_t>(std::llround(p.get_double("replan_min_interval_s") * 1e9));
+    if (replan_blocked_path_ && context.period_ns() == 0) {
+      return omniflow::Status::error(
+          "replan_blocked_path needs the planner to run at a rate (rate_hz), not on a trigger: it "
+          "looks at each new map between goals");
+    }
     goal_tolerance_m_ = p.get_double("goal_tolerance_m");
     start_tolerance_m_ = p.get_double("start_tolerance_m");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
     goal_in_ = context.input<omniflow::PlanarPose>("goal");
+    tracking_in_ = context.input<omniflow::TrackingStatus>("tracking");
     path_out_ = context.output<omniflow::Path>("path");
+    return omniflow::Status::ok();
+  }
+
+  omniflow::Status stop() override {
+    if (replan_blocked_path_) {
+      fmt::print(
+          "planner: {} plan(s) for goals, {} more because a new map blocked the path ahead\n",
+          goal_plans_, blocked_path_plans_);
+    }
     return omniflow::Status::ok();
   }
 
   omniflow::Status tick(const omniflow::TickContext& context) override {
     const omniflow::PlanarPose* pose = pose_in_.get();
     const omniflow::PlanarPose* goal = goal_in_.get();
+    // A node at a rate sees a map fresh at one release only: it is taken at the next plan.
+    if (grid_in_.fresh()) map_stale_ = true;
     if (goal == nullptr) return omniflow::Status::ok();
-    omniflow::Path& path = path_out_.write();
+    const bool blocked_path_replan = replan_blocked_path_ && !goal_in_.fresh();
+    if (blocked_path_replan) {
+      if (context.time_ns - sent_ns_ < replan_min_interval_ns_ || !path_ahead_blocked())
+        return omniflow::Status::ok();
+      ++blocked_path_plans_;
+    } else {
+      ++goal_plans_;
+    }
+    // A re-plan for a blocked path is sent only when it finds one: the path it would replace
+    // is still the best answer the controller has.
+    omniflow::Path fallback_buffer;
+    omniflow::Path& path = blocked_path_replan ? fallback_buffer : path_out_.write();
     // The path carries the goal's sequence, so whoever asked can tell which request it answers.
     path.header = {context.time_ns, goal->header.sequence_number, omniflow::Frame::kWorld};
     path.waypoints.clear();
@@ -133,19 +187,13 @@ class Planner final : public omniflow::Node {
     }
     // A new map is diffed against the last: only changed cells and what they reach are
     // updated, the search's tables included (planning_map.hpp).
-    if (grid_in_.fresh() || !map_) {
+    if (map_stale_ || !map_) {
       if (grid->cells.size() != static_cast<std::size_t>(grid->width_cells) * grid->height_cells) {
         return omniflow::Status::error(fmt::format("grid of {}x{} cells carries {} values",
                                                    grid->width_cells, grid->height_cells,
                                                    grid->cells.size()));
       }
-      if (apply(*grid) > 0) {
-        // A map that changes before it has answered a few queries is being built: its JPS+
-        // table would be updated at every change and read once (measured at 2 cm: 3-14 ms an
-        // update against 0.04-0.8 ms an online search), so it goes, and jps searches online.
-        if (queries_on_map_ < kQueriesBeforeTable) map_->search().drop_jump_table();
-        queries_on_map_ = 0;
-      }
+      take_map(*grid);
     }
     const planning::Grid& searched = map_->searched();
     const planning::Grid& mapped = map_->mapped();
@@ -183,6 +231,7 @@ class Planner final : public omniflow::Node {
         : algorithm_ == Algorithm::kDijkstra ? search.dijkstra(start, target, connectivity_)
                                              : search.astar(start, target, connectivity_);
     path.status = to_path_status(result.status);
+    if (!blocked_path_replan) last_path_valid_ = result.status == planning::PlanStatus::kFound;
     if (result.status != planning::PlanStatus::kFound) return omniflow::Status::ok();
     path.length_m = result.length * grid->resolution_m;
     if (!escape_.empty()) {
@@ -196,22 +245,151 @@ class Planner final : public omniflow::Node {
     // Each waypoint faces along its next step; the last one along its last step, or the goal's
     // heading when start and goal share a cell.
     const auto& cells = result.cells;
-    for (std::size_t k = 0; k < cells.size(); ++k) {
-      const planning::Cell c = cells[k];
+    kept_.clear();
+    if (simplify_path_) {
+      simplify(cells, escape_.size());
+    } else {
+      for (std::size_t k = 0; k < cells.size(); ++k)
+        kept_.push_back(k);
+    }
+    for (std::size_t j = 0; j < kept_.size(); ++j) {
+      const planning::Cell c = cells[kept_[j]];
       double heading = goal->theta_rad;
-      if (k + 1 < cells.size()) {
-        heading = std::atan2(cells[k + 1].y - c.y, cells[k + 1].x - c.x);
-      } else if (k > 0) {
-        heading = std::atan2(c.y - cells[k - 1].y, c.x - cells[k - 1].x);
+      if (j + 1 < kept_.size()) {
+        const planning::Cell next = cells[kept_[j + 1]];
+        heading = std::atan2(next.y - c.y, next.x - c.x);
+      } else if (j > 0) {
+        const planning::Cell before = cells[kept_[j - 1]];
+        heading = std::atan2(c.y - before.y, c.x - before.x);
       }
       path.waypoints.push_back({grid->origin_x_m + (c.x + 0.5) * grid->resolution_m,
                                 grid->origin_z_m + (c.y + 0.5) * grid->resolution_m, heading});
+    }
+    if (replan_blocked_path_) {
+      sent_cells_.assign(cells.begin(), cells.end());
+      sent_origin_x_m_ = grid->origin_x_m;
+      sent_origin_z_m_ = grid->origin_z_m;
+      sent_resolution_m_ = grid->resolution_m;
+      sent_waypoint_cells_.assign(kept_.begin(), kept_.end());
+      sent_sequence_ = goal->header.sequence_number;
+      sent_ns_ = context.time_ns;
+      if (blocked_path_replan) path_out_.write() = path;
     }
     return omniflow::Status::ok();
   }
 
  private:
   enum class Algorithm { kAstar, kJps, kDijkstra };
+
+  /// Whether a new map blocks the last path sent, from the controller's target waypoint on. The
+  /// cells within the inflation radius of the robot do not count: the robot is there already,
+  /// and a new plan would start there too (as omni_controller's path_clearance_m).
+  bool path_ahead_blocked() {
+    if (!map_stale_ || !last_path_valid_ || sent_cells_.empty()) return false;
+    const omniflow::TrackingStatus* tracking = tracking_in_.get();
+    const omniflow::PlanarPose* pose = pose_in_.get();
+    const omniflow::PlanarPose* goal = goal_in_.get();
+    const omniflow::OccupancyGrid* grid = grid_in_.get();
+    // The controller's progress must be along the path sent last, and be news of it: a status
+    // older than that path counts waypoints of the one before.
+    if (tracking == nullptr || pose == nullptr || grid == nullptr || grid->width_cells == 0 ||
+        tracking->path_sequence != sent_sequence_ ||
+        goal->header.sequence_number != sent_sequence_ || tracking->header.stamp_ns <= sent_ns_ ||
+        (tracking->state != omniflow::TrackingState::kTranslating &&
+         tracking->state != omniflow::TrackingState::kRotating)) {
+      return false;
+    }
+    if (grid->cells.size() != static_cast<std::size_t>(grid->width_cells) * grid->height_cells)
+      return false;  // the tick that plans reports it
+    take_map(*grid);
+    // A grid that grew since moved its origin by whole cells; one of another resolution is a
+    // new map altogether, and the path is planned again on it.
+    if (grid->resolution_m != sent_resolution_m_) return true;
+    const planning::Cell shift{
+        static_cast<int>(std::lround((sent_origin_x_m_ - grid->origin_x_m) / grid->resolution_m)),
+        static_cast<int>(std::lround((sent_origin_z_m_ - grid->origin_z_m) / grid->resolution_m))};
+    const planning::Grid& searched = map_->searched();
+    const double near_m = inflation_radius_m_ + grid->resolution_m;
+    const planning::Cell goal_cell{sent_cells_.back().x + shift.x, sent_cells_.back().y + shift.y};
+    double ahead_cells = 0.0;
+    const double lookahead_cells =
+        replan_lookahead_m_ > 0.0 ? replan_lookahead_m_ / grid->resolution_m + 1e-9 : 1e300;
+    // The controller counts waypoints; this counts the cells between them too.
+    if (tracking->waypoint_index >= sent_waypoint_cells_.size()) return false;
+    const std::size_t first = sent_waypoint_cells_[tracking->waypoint_index];
+    // From the segment the robot is on: its target's predecessor onwards.
+    const std::size_t from =
+        tracking->waypoint_index > 0 ? sent_waypoint_cells_[tracking->waypoint_index - 1] : first;
+    for (std::size_t k = from; k < sent_cells_.size(); ++k) {
+      const planning::Cell c{sent_cells_[k].x + shift.x, sent_cells_[k].y + shift.y};
+      if (k > first) {
+        const planning::Cell b{sent_cells_[k - 1].x + shift.x, sent_cells_[k - 1].y + shift.y};
+        ahead_cells += std::hypot(c.x - b.x, c.y - b.y);
+        if (ahead_cells > lookahead_cells) break;
+      }
+      const double x = grid->origin_x_m + (c.x + 0.5) * grid->resolution_m;
+      const double z = grid->origin_z_m + (c.y + 0.5) * grid->resolution_m;
+      if (std::hypot(x - pose->x_m, z - pose->z_m) <= near_m) continue;
+      // The goal's own neighbourhood is goal_tolerance_m's: a map that grows a speck beside
+      // the goal moves the goal at the next plan, and re-planning for each would keep the robot
+      // from ever arriving.
+      if (std::hypot(c.x - goal_cell.x, c.y - goal_cell.y) * grid->resolution_m <=
+          goal_tolerance_m_)
+        continue;
+      if (!searched.inside(c) || searched.blocked(c)) return true;
+    }
+    return false;
+  }
+
+  /// kept_ = the indices of `cells` a straight line cannot skip: greedily, the farthest cell
+  /// whose line from the last one kept crosses free cells only, and the clearance band only
+  /// where the cells it replaces ran in the band too. The escape from an inflated start (its
+  /// first `escape` cells, which are not free) is kept whole.
+  void simplify(const std::vector<planning::Cell>& cells, std::size_t escape) {
+    const std::size_t n = cells.size();
+    for (std::size_t k = 0; k < std::min(escape, n); ++k)
+      kept_.push_back(k);
+    std::size_t at = kept_.empty() ? 0 : kept_.back();
+    if (kept_.empty()) kept_.push_back(0);
+    while (at + 1 < n) {
+      std::size_t next = at + 1;
+      bool band_so_far = map_->in_clearance_band(cells[at + 1]);
+      for (std::size_t k = at + 2; k < n; ++k) {
+        band_so_far = band_so_far && map_->in_clearance_band(cells[k - 1]);
+        if (!line_clear(cells[at], cells[k], band_so_far)) break;
+        next = k;
+      }
+      kept_.push_back(next);
+      at = next;
+    }
+  }
+
+  /// Whether the straight line between two cell centres crosses free cells only (sampled at a
+  /// quarter cell, with both cells of a corner it passes through), and band cells only if
+  /// `band_allowed`.
+  bool line_clear(planning::Cell a, planning::Cell b, bool band_allowed) const {
+    const planning::Grid& searched = map_->searched();
+    const double dx = b.x - a.x, dy = b.y - a.y;
+    const int steps = static_cast<int>(std::ceil(std::max(std::abs(dx), std::abs(dy)) * 4.0));
+    for (int i = 1; i < steps; ++i) {
+      const double t = static_cast<double>(i) / steps;
+      const double x = a.x + 0.5 + t * dx, y = a.y + 0.5 + t * dy;
+      // A sample on a cell boundary (or a corner) looks at the cells on both sides.
+      constexpr double kOnBoundary = 1e-6;
+      const int x0 = static_cast<int>(std::floor(x - kOnBoundary));
+      const int x1 = static_cast<int>(std::floor(x + kOnBoundary));
+      const int y0 = static_cast<int>(std::floor(y - kOnBoundary));
+      const int y1 = static_cast<int>(std::floor(y + kOnBoundary));
+      for (int cy = y0; cy <= y1; ++cy) {
+        for (int cx = x0; cx <= x1; ++cx) {
+          const planning::Cell c{cx, cy};
+          if (!searched.free(c)) return false;
+          if (!band_allowed && map_->in_clearance_band(c)) return false;
+        }
+      }
+    }
+    return true;
+  }
 
   static planning::Cell cell_of(const omniflow::OccupancyGrid& grid, double x, double z) {
     return {static_cast<int>(std::floor((x - grid.origin_x_m) / grid.resolution_m)),
@@ -280,6 +458,17 @@ class Planner final : public omniflow::Node {
     }
   }
 
+  void take_map(const omniflow::OccupancyGrid& grid) {
+    map_stale_ = false;
+    if (apply(grid) > 0) {
+      // A map that changes before it has answered a few queries is being built: its JPS+
+      // table would be updated at every change and read once (measured at 2 cm: 3-14 ms an
+      // update against 0.04-0.8 ms an online search), so it goes, and jps searches online.
+      if (queries_on_map_ < kQueriesBeforeTable) map_->search().drop_jump_table();
+      queries_on_map_ = 0;
+    }
+  }
+
   /// Brings the planning map to `map`; returns how many searched cells changed (all of them
   /// for a map of a new size or resolution).
   std::size_t apply(const omniflow::OccupancyGrid& map) {
@@ -312,6 +501,20 @@ class Planner final : public omniflow::Node {
   std::uint32_t unknown_near_blocked_min_cells_ = 1;
   double goal_tolerance_m_ = 0.0;
   double start_tolerance_m_ = 0.0;
+  bool replan_blocked_path_ = false;
+  double replan_lookahead_m_ = 0.0;
+  bool simplify_path_ = false;
+  std::int64_t replan_min_interval_ns_ = 0;
+  std::vector<std::size_t> kept_;  ///< The cells of the last plan sent as waypoints.
+  std::vector<std::size_t> sent_waypoint_cells_;
+  bool map_stale_ = false;  ///< A map arrived that the planning map has not taken yet.
+  /// The cells of the last path sent, the goal it answered and when (replan_blocked_path).
+  std::vector<planning::Cell> sent_cells_;  ///< In the grid of the origin and resolution below.
+  double sent_origin_x_m_ = 0.0, sent_origin_z_m_ = 0.0, sent_resolution_m_ = 0.0;
+  std::uint32_t sent_sequence_ = 0;
+  std::int64_t sent_ns_ = 0;
+  bool last_path_valid_ = false;
+  std::uint64_t goal_plans_ = 0, blocked_path_plans_ = 0;
   /// Queries a map answers unchanged before jps reads it through a JPS+ table.
   static constexpr std::uint64_t kQueriesBeforeTable = 3;
   std::unique_ptr<planning::PlanningMap> map_;
@@ -323,6 +526,7 @@ class Planner final : public omniflow::Node {
   omniflow::Input<omniflow::OccupancyGrid> grid_in_;
   omniflow::Input<omniflow::PlanarPose> pose_in_;
   omniflow::Input<omniflow::PlanarPose> goal_in_;
+  omniflow::Input<omniflow::TrackingStatus> tracking_in_;
   omniflow::Output<omniflow::Path> path_out_;
 };
 

@@ -298,3 +298,187 @@ TEST_CASE("clearance_m keeps a path in the middle of a passage and needs astar o
   const auto refused = corridor("algorithm: jps, clearance_m: 0.3");
   CHECK_THAT(refused.error, Catch::Contains("clearance_m needs astar or dijkstra"));
 }
+
+namespace {
+// A robot that stands still at the west end of a 10 x 5 grid, with the goal at the east end sent
+// once, and the controller's status fed back: the map changes at 0.2 s to `after`.
+std::string changing_map_graph(const std::string& after, double robot_x_m = 0.05,
+                               const std::string& planner = "rate_hz: 100", bool tracking = true,
+                               const std::string& params = "") {
+  const std::string free = "........../........../........../........../..........";
+  return R"(
+scheduler: {base_rate_hz: 100, duration_s: 0.5}
+nodes:
+  - {name: map, plugin: grid_source, rate_hz: 10, deadline_s: 0,
+     params: {rows: ")" +
+         free + R"(", rows_after: ")" + after + R"(", change_at_s: 0.2, resolution_m: 0.1}}
+  - {name: here, plugin: pose_source, rate_hz: 100, deadline_s: 0,
+     params: {x_m: )" +
+         std::to_string(robot_x_m) + R"(, z_m: 0.25}}
+  - {name: goal, plugin: pose_source, rate_hz: 1, deadline_s: 0, params: {x_m: 0.95, z_m: 0.25}}
+  - {name: planner, plugin: planner, )" +
+         planner + R"(, deadline_s: 0,
+     params: {replan_blocked_path: true, inflation_radius_m: 0.1)" +
+         params + R"(}}
+  - {name: controller, plugin: omni_controller, rate_hz: 100, deadline_s: 0,
+     params: {wheel_radius_m: 0.05, max_wheel_speed_rad_per_s: 20.0}}
+connections:
+  - map.grid -> planner.grid
+  - here.pose -> planner.pose
+  - goal.pose -> planner.goal
+  - planner.path -> controller.path
+  - here.pose -> controller.pose
+)" + (tracking ? "  - {from: controller.status, to: planner.tracking, delay: true}\n" : "");
+}
+}  // namespace
+
+TEST_CASE("replan_blocked_path plans again when a new map blocks the path ahead") {
+  // A crate beside the straight path, in row 3: its inflation takes row 2, the path's row.
+  const std::string crate = "........../........../........../....###.../..........";
+  const auto outcome = omniflow::testing::run_graph(changing_map_graph(crate));
+  REQUIRE(outcome.error.empty());
+  const auto& paths = outcome.paths.at("planner.path");
+  // One plan for the goal, one for the new map; none at the releases between.
+  REQUIRE(paths.size() == 2);
+  CHECK(paths[0].header.stamp_ns < 200'000'000);
+  CHECK(paths[1].header.stamp_ns >= 200'000'000);
+  CHECK(paths[1].header.sequence_number == paths[0].header.sequence_number);  // the same goal
+  REQUIRE(paths[1].status == omniflow::PathStatus::kValid);
+  for (const auto& w : paths[0].waypoints)
+    CHECK(w.z_m == Approx(0.25));
+  bool around = false;
+  for (const auto& w : paths[1].waypoints) {
+    const int column = static_cast<int>(std::floor(w.x_m / 0.1));
+    const int row = static_cast<int>(std::floor(w.z_m / 0.1));
+    CHECK(!(row >= 2 && column >= 3 && column <= 7));  // out of the crate's inflation
+    around |= row < 2;
+  }
+  CHECK(around);
+  // The controller took the new path: its status names it, from its first waypoint.
+  const auto& status = outcome.tracking.at("controller.status").back();
+  CHECK(status.path_sequence == paths[1].header.sequence_number);
+}
+
+TEST_CASE("replan_blocked_path leaves a path alone for an obstacle where the robot already is") {
+  // The same crate, but the robot stands beside it (within the inflation radius and a cell):
+  // a new plan would start there too.
+  const std::string crate = "........../........../........../....###.../..........";
+  const auto beside = omniflow::testing::run_graph(changing_map_graph(crate, 0.45));
+  REQUIRE(beside.error.empty());
+  CHECK(beside.paths.at("planner.path").size() == 1);
+  // A map that changes away from the path asks for nothing either.
+  const std::string far = ".........#/........../........../........../..........";
+  const auto elsewhere = omniflow::testing::run_graph(changing_map_graph(far));
+  REQUIRE(elsewhere.error.empty());
+  CHECK(elsewhere.paths.at("planner.path").size() == 1);
+  // Nor does any map without the controller's progress to say what lies ahead.
+  const auto blind =
+      omniflow::testing::run_graph(changing_map_graph(crate, 0.05, "rate_hz: 100", false));
+  REQUIRE(blind.error.empty());
+  CHECK(blind.paths.at("planner.path").size() == 1);
+}
+
+TEST_CASE("replan_blocked_path needs a planner at a rate") {
+  const auto outcome = omniflow::testing::run_graph(changing_map_graph(
+      "........../........../........../........../..........", 0.05, "trigger: goal"));
+  CHECK_THAT(outcome.error,
+             Catch::Contains("replan_blocked_path needs the planner to run at a rate"));
+}
+
+TEST_CASE(
+    "replan_blocked_path looks only replan_lookahead_m ahead and not at the goal's tolerance") {
+  // The crate's inflation takes cells 4-6 of the path's row. The robot stands on O_0, so the
+  // controller's target is O_1 (x = 0.15): 0.2 m on reaches cell 3 and 0.3 m cell 4.
+  const std::string crate = "........../........../........../....###.../..........";
+  auto paths = [](const std::string& after, const std::string& params) {
+    const auto outcome =
+        omniflow::testing::run_graph(changing_map_graph(after, 0.05, "rate_hz: 100", true, params));
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").size();
+  };
+  CHECK(paths(crate, ", replan_lookahead_m: 0.2") == 1);
+  CHECK(paths(crate, ", replan_lookahead_m: 0.3") == 2);
+  CHECK(paths(crate, ", replan_lookahead_m: 0") == 2);  // 0: to the goal
+  // A crate beside the goal (x = 0.95) inflates cells 6 and 7 of the path, 0.3 and 0.2 m from
+  // it: inside a goal tolerance of 0.35 m it is the goal's to move, inside 0.1 m it is not.
+  const std::string by_goal = "........../........../........../......##../..........";
+  CHECK(paths(by_goal, ", goal_tolerance_m: 0.35") == 1);
+  CHECK(paths(by_goal, ", goal_tolerance_m: 0.1") == 2);
+}
+
+TEST_CASE("simplify_path sends the turns only, and no line of it crosses an obstacle") {
+  // In the open: the staircase from one corner to the far side is one straight line.
+  auto run = [](const std::string& rows, const std::string& params) {
+    std::string yaml = graph("x_m: 0.05, z_m: 0.05", "x_m: 0.95, z_m: 0.35", params);
+    const auto at = yaml.find("rows: \"");
+    yaml.replace(at + 7, yaml.find('"', at + 7) - at - 7, rows);
+    const auto outcome = omniflow::testing::run_graph(yaml);
+    REQUIRE(outcome.error.empty());
+    const omniflow::Path path = outcome.paths.at("planner.path").back();
+    REQUIRE(path.status == omniflow::PathStatus::kValid);
+    return path;
+  };
+  const std::string free = "........../........../........../........../..........";
+  const omniflow::Path straight = run(free, "simplify_path: true");
+  REQUIRE(straight.waypoints.size() == 2);
+  CHECK(straight.waypoints.front().x_m == Approx(0.05));
+  CHECK(straight.waypoints.back().x_m == Approx(0.95));
+  CHECK(straight.waypoints.back().z_m == Approx(0.35));
+  CHECK(straight.waypoints.front().theta_rad == Approx(std::atan2(0.3, 0.9)));
+  const omniflow::Path staircase = run(free, "");
+  CHECK(staircase.waypoints.size() == 10);
+  CHECK(staircase.length_m == Approx(straight.length_m));  // the length is the search's
+
+  // Round the wall through its gap: fewer waypoints, the same ends, and every segment's cells
+  // (sampled finely) off the wall.
+  const omniflow::Path around = run(kRows, "simplify_path: true");
+  const omniflow::Path cells = run(kRows, "");
+  CHECK(around.waypoints.size() < cells.waypoints.size());
+  CHECK(around.waypoints.size() >= 3);
+  CHECK(around.waypoints.front().x_m == Approx(cells.waypoints.front().x_m));
+  CHECK(around.waypoints.back().x_m == Approx(cells.waypoints.back().x_m));
+  for (std::size_t k = 0; k + 1 < around.waypoints.size(); ++k) {
+    const auto& a = around.waypoints[k];
+    const auto& b = around.waypoints[k + 1];
+    CHECK(a.theta_rad == Approx(std::atan2(b.z_m - a.z_m, b.x_m - a.x_m)));
+    for (int i = 0; i <= 100; ++i) {
+      const double x = a.x_m + (b.x_m - a.x_m) * i / 100.0;
+      const double z = a.z_m + (b.z_m - a.z_m) * i / 100.0;
+      const int column = static_cast<int>(std::floor(x / 0.1));
+      const int row = static_cast<int>(std::floor(z / 0.1));
+      CHECK(!(column == 5 && row < 4));
+    }
+  }
+}
+
+TEST_CASE("replan_blocked_path with simplify_path checks the cells between the waypoints") {
+  // The straight path is two waypoints; the crate's inflation lies between them.
+  const std::string crate = "........../........../........../....###.../..........";
+  const auto outcome = omniflow::testing::run_graph(
+      changing_map_graph(crate, 0.05, "rate_hz: 100", true, ", simplify_path: true"));
+  REQUIRE(outcome.error.empty());
+  const auto& paths = outcome.paths.at("planner.path");
+  REQUIRE(paths.size() == 2);
+  CHECK(paths[0].waypoints.size() == 2);
+  CHECK(paths[1].waypoints.size() > 2);
+}
+
+TEST_CASE("replan_blocked_path waits replan_min_interval_s after the path it sent last") {
+  const std::string crate = "........../........../........../....###.../..........";
+  auto paths = [&](const std::string& params) {
+    const auto outcome =
+        omniflow::testing::run_graph(changing_map_graph(crate, 0.05, "rate_hz: 100", true, params));
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path");
+  };
+  // The goal's path at t = 0 and the crate at 0.2 s: a re-plan at 0.2 s without a wait, at
+  // 0.25 s with one of 0.25 s (the map of 0.2 s, looked at once the wait is over), none within
+  // the run's 0.5 s with one of 1 s.
+  const auto at_once = paths("");
+  REQUIRE(at_once.size() == 2);
+  CHECK(at_once[1].header.stamp_ns < 250'000'000);
+  const auto waited = paths(", replan_min_interval_s: 0.25");
+  REQUIRE(waited.size() == 2);
+  CHECK(waited[1].header.stamp_ns >= 250'000'000);
+  CHECK(paths(", replan_min_interval_s: 1.0").size() == 1);
+}
