@@ -308,9 +308,12 @@ class Planner final : public omniflow::Node {
     const planning::Cell shift{
         static_cast<int>(std::lround((sent_origin_x_m_ - grid->origin_x_m) / grid->resolution_m)),
         static_cast<int>(std::lround((sent_origin_z_m_ - grid->origin_z_m) / grid->resolution_m))};
+    const auto sent_cell = [&](std::size_t k) {
+      return planning::Cell{sent_cells_[k].x + shift.x, sent_cells_[k].y + shift.y};
+    };
     const planning::Grid& searched = map_->searched();
     const double near_m = inflation_radius_m_ + grid->resolution_m;
-    const planning::Cell goal_cell{sent_cells_.back().x + shift.x, sent_cells_.back().y + shift.y};
+    const planning::Cell goal_cell = sent_cell(sent_cells_.size() - 1);
     double ahead_cells = 0.0;
     const double lookahead_cells =
         replan_lookahead_m_ > 0.0 ? replan_lookahead_m_ / grid->resolution_m + 1e-9 : 1e300;
@@ -321,9 +324,9 @@ class Planner final : public omniflow::Node {
     const std::size_t from =
         tracking->waypoint_index > 0 ? sent_waypoint_cells_[tracking->waypoint_index - 1] : first;
     for (std::size_t k = from; k < sent_cells_.size(); ++k) {
-      const planning::Cell c{sent_cells_[k].x + shift.x, sent_cells_[k].y + shift.y};
+      const planning::Cell c = sent_cell(k);
       if (k > first) {
-        const planning::Cell b{sent_cells_[k - 1].x + shift.x, sent_cells_[k - 1].y + shift.y};
+        const planning::Cell b = sent_cell(k - 1);
         ahead_cells += std::hypot(c.x - b.x, c.y - b.y);
         if (ahead_cells > lookahead_cells) break;
       }
