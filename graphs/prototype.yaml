@@ -28,6 +28,7 @@ nodes:
     params:
       goals: ../config/missions/warehouse_tour.yaml
       report_png: prototype.png
+      goal_timeout_s: 600  # as graphs/warehouse_vision.yaml: legs on a map being built are long
 
   # Goal, cancel, stop and resume from DDS (an operator's RViz or `omniflow monitor`), checked
   # against the map being built; a source, so a steered run replays from its log.
@@ -76,12 +77,14 @@ nodes:
 
   - name: planner
     plugin: planner
-    trigger: goal
+    rate_hz: 20            # looks at each new map for a path it blocks (replan_blocked_path)
     deadline_s: 0.05
     group: mapping
     params:
       # As graphs/warehouse_vision.yaml, where these were measured (plugins/grid_mapper/README.md).
       algorithm: astar
+      replan_blocked_path: true
+      replan_lookahead_m: 2.0
       clearance_m: 1.0
       clearance_cost: 1.0
       unknown_is_blocked: false
@@ -150,6 +153,7 @@ connections:
   - filter.estimate -> mission.estimate
   - drive.status -> mission.drive_status
   - {from: controller.status, to: mission.status, delay: true}
+  - {from: controller.status, to: planner.tracking, delay: true}
   - mapper.grid -> remote.grid
   - remote.command -> mission.remote
   - remote.command -> controller.remote

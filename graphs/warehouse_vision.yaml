@@ -38,6 +38,10 @@ nodes:
     params:
       goals: ../config/missions/warehouse_tour.yaml
       report_png: warehouse_vision.png
+      # The legs back home from staging take 255-305 s here (seeds 1-10, 2026-12-23): the built
+      # map's paths keep a metre from what is mapped and turn often, and Fig. 4 stops at each
+      # turn. 300 s (the default) gave seed 4's home leg up 0.5 m short of it, still moving.
+      goal_timeout_s: 600
 
   # Keyframe points to the grid (eq. 4-5, free space along the rays), on the mapping worker.
   # It polls (VO's sets come at most every 6 frames, 100 ms) so that the planner has a grid,
@@ -68,13 +72,19 @@ nodes:
   # false obstacle) moves to the nearest plannable cell within half a metre; a start in one
   # (after a bump), within a metre. Paths keep 1 m from what is mapped where the passage
   # allows (the 2.5 m aisles' middle), which needs A*: clearance_m (planner README).
+  # It looks at each new map (20 Hz) and plans again when the map blocks the next 2 m of its
+  # path, inflation and the shadow behind mapped faces included, which the controller's own
+  # check (the mapper's cells under a waypoint) does not see: seeds 4 and 8 touched racks
+  # without it (planner README, "Re-planning when a new map blocks the path ahead").
   - name: planner
     plugin: planner
-    trigger: goal
+    rate_hz: 20
     deadline_s: 0.05
     group: mapping
     params:
       algorithm: astar
+      replan_blocked_path: true
+      replan_lookahead_m: 2.0
       clearance_m: 1.0
       clearance_cost: 1.0
       unknown_is_blocked: false
@@ -186,3 +196,5 @@ connections:
   - robot.collisions -> mission.collisions
   - filter.estimate -> mission.estimate
   - {from: controller.status, to: mission.status, delay: true}
+  # Where the controller is along the path: the planner checks the path from there on.
+  - {from: controller.status, to: planner.tracking, delay: true}

@@ -15,3 +15,6 @@ if(OMNIFLOW_BUILD_TESTS)
                         omniflow::opencv_imgcodecs)
   catch_discover_tests(test_mission_report TEST_PREFIX "mission: " EXTRA_ARGS --warn NoTests)
 endif()
+
+omniflow_add_plugin_test(test_mission_node SOURCES test_mission_node.cpp
+                         PLUGINS mission planner omni_controller)

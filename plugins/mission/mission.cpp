@@ -27,6 +27,10 @@ constexpr omniflow::ParamDecl kParams[] = {
      "A goal not reached within this long is given up"},
     {"max_replans", ParamType::kInt, "", "10", 0, 1e6, nullptr,
      "Re-plans allowed per goal before it is given up"},
+    {"no_path_retry_s", ParamType::kDouble, "s", "0.0", 0.0, 3600.0, nullptr,
+     "A goal the planner finds no path to is asked for again after this long, counted as a "
+     "re-plan, while max_replans allows: on a map being built the next map may clear a false "
+     "obstacle. 0: the first such answer gives the goal up"},
     {"report_png", ParamType::kString, "", "", 0, 0, nullptr,
      "Picture of the run written at the end ('' for none); relative to the working directory"},
     {"max_trace_points", ParamType::kInt, "", "200000", 1, 1e8, nullptr,
@@ -155,6 +159,7 @@ class Mission final : public omniflow::Node {
     remote_in_ = context.input<omniflow::RemoteCommand>("remote");
     timeout_ns_ = static_cast<std::int64_t>(p.get_double("goal_timeout_s") * 1e9);
     max_replans_ = static_cast<std::uint32_t>(p.get_int("max_replans"));
+    no_path_retry_ns_ = static_cast<std::int64_t>(p.get_double("no_path_retry_s") * 1e9);
     report_png_ = p.get_string("report_png");
     const auto capacity = static_cast<std::size_t>(p.get_int("max_trace_points"));
     truth_.reserve(capacity);
@@ -219,7 +224,14 @@ class Mission final : public omniflow::Node {
       if (status->state == TrackingState::kGoalReached) return finish_goal(Outcome::kReached);
       if (status->state == TrackingState::kNoPath) {
         result.answer = answer_status_;
-        return finish_goal(Outcome::kUnreachable);
+        if (no_path_retry_ns_ == 0 || result.replans >= max_replans_)
+          return finish_goal(Outcome::kUnreachable);
+        if (now_ns_ - answered_ns_ >= no_path_retry_ns_) {
+          ++result.replans;
+          ++result.no_path_retries;
+          request(context, /*replan=*/true);
+          return omniflow::Status::ok();
+        }
       }
       if (status->replan_requests > replans_seen_) {
         replans_seen_ = status->replan_requests;
@@ -264,6 +276,7 @@ class Mission final : public omniflow::Node {
     std::int64_t started_ns = 0;
     std::int64_t ended_ns = 0;
     std::uint32_t replans = 0;
+    std::uint32_t no_path_retries = 0;  ///< Of the re-plans, those after a "no path" answer.
     omniflow::PathStatus answer = omniflow::PathStatus::kValid;  ///< Why there was no path.
     /// Where the robot truly stood when the goal ended, from the goal (NaN: no true pose).
     double true_distance_m = std::numeric_limits<double>::quiet_NaN();
@@ -483,11 +496,15 @@ class Mission final : public omniflow::Node {
                                     : std::string();
       const std::string collided =
           r.collisions > 0 ? fmt::format(", {} collision(s) on the way", r.collisions) : "";
+      const std::string retried = r.no_path_retries > 0
+                                      ? fmt::format(" ({} after no path: {})", r.no_path_retries,
+                                                    path_status_name(r.answer))
+                                      : "";
       fmt::print(
-          "  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s){}{}\n",
+          "  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s){}{}{}\n",
           k + 1, g.name, g.x_m, g.z_m, outcome,
           static_cast<double>(r.ended_ns - r.started_ns) * 1e-9,
-          static_cast<double>(r.ended_ns) * 1e-9, r.replans, collided, truly);
+          static_cast<double>(r.ended_ns) * 1e-9, r.replans, retried, collided, truly);
     }
     const std::size_t n = cross_track_error_.samples();
     if (n > 0) {
@@ -531,6 +548,7 @@ class Mission final : public omniflow::Node {
   std::uint32_t request_sequence_ = 0;
   std::uint32_t replans_seen_ = 0;
   std::uint32_t max_replans_ = 10;
+  std::int64_t no_path_retry_ns_ = 0;
   std::int64_t timeout_ns_ = 0;
   std::int64_t now_ns_ = 0;
   std::string report_png_;

@@ -114,16 +114,18 @@ class OmniController final : public omniflow::Node {
 
   omniflow::Status tick(const omniflow::TickContext& context) override {
     omniflow::control::PathTracker& tracker = *tracker_;
+    const omniflow::PlanarPose* pose = pose_in_.get();
     if (path_in_.fresh()) {
       const omniflow::Path& path = *path_in_.get();
       path_sequence_ = path.header.sequence_number;
-      if (path.status == omniflow::PathStatus::kValid) {
-        tracker.set_path(path.waypoints);
-      } else {
+      if (path.status != omniflow::PathStatus::kValid) {
         tracker.set_no_path();
+      } else if (pose != nullptr) {
+        tracker.set_path(path.waypoints, pose->x_m, pose->z_m, pose->theta_rad);
+      } else {
+        tracker.set_path(path.waypoints);
       }
     }
-    const omniflow::PlanarPose* pose = pose_in_.get();
     if (grid_in_.fresh() && pose != nullptr &&
         tracker.remaining_path_blocked(*grid_in_.get(), pose->x_m, pose->z_m)) {
       tracker.request_replan();

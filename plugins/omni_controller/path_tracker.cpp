@@ -20,6 +20,22 @@ void PathTracker::set_path(std::span<const Waypoint> waypoints) {
   state_ = path_.empty() ? TrackingState::kNoPath : TrackingState::kTranslating;
 }
 
+void PathTracker::set_path(std::span<const Waypoint> waypoints, double x_m, double z_m,
+                           double theta_rad) {
+  set_path(waypoints);
+  if (path_.size() < 2) return;
+  const double to_start = std::hypot(path_[0].x_m - x_m, path_[0].z_m - z_m);
+  const double first_segment = std::hypot(path_[1].x_m - path_[0].x_m, path_[1].z_m - path_[0].z_m);
+  if (to_start > first_segment) return;
+  index_ = 1;
+  const double segment_heading = heading_to_next(0);
+  hold_heading_ =
+      std::abs(wrap_angle(segment_heading - theta_rad)) <= parameters_.heading_tolerance_rad
+          ? segment_heading
+          : theta_rad;
+  hold_heading_set_ = true;
+}
+
 void PathTracker::set_no_path() {
   path_.clear();
   state_ = TrackingState::kNoPath;

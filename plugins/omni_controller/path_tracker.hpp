@@ -57,7 +57,16 @@ class PathTracker final {
   /// `capacity` waypoints are reserved up front, so paths up to that length never allocate.
   explicit PathTracker(const TrackerParameters& parameters, std::size_t capacity = 65536);
 
+  /// Heads for O_0 first: for a path whose start has nothing to do with where the robot is.
   void set_path(std::span<const Waypoint> waypoints);
+  /// A plan from the robot's own cell: its O_0 is that cell's centre, up to half a cell's
+  /// diagonal away, often behind the robot. When the robot at (x_m, z_m) is no further from O_0
+  /// than O_1 is, the path is joined at O_1: the robot translates straight to it instead of
+  /// going back to O_0 to stop and turn there. It holds the heading of O_0 O_1 if theta_rad is
+  /// within beta of it (as the turn at O_0 would have ended), its own heading otherwise (the
+  /// turn comes at O_1). So a new plan while the robot drives (a re-plan) costs no stop unless
+  /// the path itself turns.
+  void set_path(std::span<const Waypoint> waypoints, double x_m, double z_m, double theta_rad);
   /// The planner found no path: stand still until a new one arrives.
   void set_no_path();
   /// Stand still and wait for a new path.

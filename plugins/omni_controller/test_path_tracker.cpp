@@ -151,6 +151,67 @@ TEST_CASE("straying beyond the allowed deviation stops the robot and asks once f
   CHECK(tracker.update(0.5, 0.3, 0.0).state == TrackingState::kTranslating);
 }
 
+namespace {
+/// A straight run along +x from x = 0.05 m to 2.05 m through 0.1 m cell centres, starting at
+/// the centre of the cell that holds `from_x_m`.
+std::vector<Waypoint> run_along_x_from(double from_x_m) {
+  std::vector<Waypoint> path;
+  for (double x = std::floor(from_x_m / 0.1) * 0.1 + 0.05; x < 2.1; x += 0.1)
+    path.push_back({x, 0.05, 0.0});
+  return path;
+}
+}  // namespace
+
+TEST_CASE("a new plan from the robot's own cell is joined at O_1 with no stop and no step back") {
+  TrackerParameters parameters;
+  PathTracker tracker(parameters);
+  tracker.set_path(run_along_x_from(0.05));
+  // At kp1 for 1.45 s: x = 0.485 m, 3.5 cm past its cell's centre, more than r.
+  Run before = drive(tracker, {0.05, 0.05, 0.0}, 145);
+  const double past_centre = before.end.x - (std::floor(before.end.x / 0.1) * 0.1 + 0.05);
+  REQUIRE(past_centre > parameters.arrival_radius_m);
+  // The re-plan's O_0 is the centre of the robot's cell, here behind it. Joined at O_1, the
+  // robot keeps going at kp1 along +x.
+  const std::vector<Waypoint> replanned = run_along_x_from(before.end.x);
+  tracker.set_path(replanned, before.end.x, before.end.z, before.end.theta);
+  const Run after = drive(tracker, before.end, 100);
+  for (const auto& c : after.commands) {
+    CHECK(c.state == TrackingState::kTranslating);
+    CHECK(c.twist.vx_m_per_s == Approx(parameters.speed_m_per_s));
+  }
+  // Without the robot's pose the path starts at O_0: a robot past it steps back to it first.
+  PathTracker from_start(parameters);
+  from_start.set_path(run_along_x_from(0.05));
+  before = drive(from_start, {0.05, 0.05, 0.0}, 145);
+  from_start.set_path(run_along_x_from(before.end.x));
+  CHECK(from_start.update(before.end.x, before.end.z, 0.0).twist.vx_m_per_s < 0.0);
+}
+
+TEST_CASE(
+    "a joined path that turns at O_0 is driven to O_1 with the robot's heading, then turned") {
+  TrackerParameters parameters;
+  PathTracker tracker(parameters);
+  // The robot, facing +x, 2 cm past the centre of its cell; the new path goes +z from there.
+  tracker.set_path(cells({{0.35, 0.05}, {0.35, 0.15}, {0.35, 0.25}, {0.35, 0.35}}), 0.37, 0.05,
+                   0.0);
+  const TrackerCommand first = tracker.update(0.37, 0.05, 0.0);
+  CHECK(first.state == TrackingState::kTranslating);
+  CHECK(first.waypoint_index == 1);
+  CHECK(first.twist.omega_rad_per_s == 0.0);
+  // Toward O_1: sideways (+z in the world is +z in the robot frame at theta 0) and a little back.
+  CHECK(first.twist.vz_m_per_s > 0.0);
+  CHECK(first.twist.vx_m_per_s < 0.0);
+  const Run run = drive(tracker, {0.37, 0.05, 0.0}, 3000);
+  REQUIRE(run.commands.back().state == TrackingState::kGoalReached);
+  CHECK(std::abs(omniflow::wrap_angle(run.end.theta - std::numbers::pi / 2)) <=
+        parameters.heading_tolerance_rad);
+  // The turn came at O_1, not before it.
+  for (const auto& c : run.commands) {
+    if (c.state != TrackingState::kRotating) continue;
+    CHECK(c.waypoint_index == 1);
+  }
+}
+
 TEST_CASE("a map that blocks the rest of the path is noticed, one behind the robot is not") {
   PathTracker tracker(TrackerParameters{});
   tracker.set_path(cells({{0.05, 0.05}, {0.15, 0.05}, {0.25, 0.05}, {0.35, 0.05}}));

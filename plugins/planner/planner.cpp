@@ -55,8 +55,8 @@ constexpr omniflow::ParamDecl kParams[] = {
      "the controller's status on tracking"},
     {"replan_min_interval_s", ParamType::kDouble, "s", "0.0", 0.0, 3600.0, nullptr,
      "replan_blocked_path waits this long after a path it sent before it sends another for "
-     "the same goal: a map being built keeps blocking the path just found, and each new path "
-     "restarts the controller's tracking at its first waypoint"},
+     "the same goal: a map being built keeps blocking the path just found, and a new path "
+     "that turns elsewhere turns the robot"},
     {"simplify_path", ParamType::kBool, "", "false", 0, 0, nullptr,
      "Send only the cells where the path turns: a cell centre is left out when the straight "
      "line past it crosses only free cells, and enters the clearance band only where the path "
