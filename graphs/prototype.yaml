@@ -91,6 +91,7 @@ nodes:
       unknown_near_blocked_m: 0.5
       unknown_near_blocked_min_cells: 3
       goal_tolerance_m: 0.5
+      goal_approach_m: 5.0      # a goal the map blocks: drive toward it, and look again
       start_tolerance_m: 1.0
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
 

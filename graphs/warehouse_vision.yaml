@@ -70,8 +70,10 @@ nodes:
   # a mapped face (a rack seen from the aisle goes on behind it; a speck of fewer than 3 cells
   # casts no such shadow). A goal that the built map puts in an obstacle (VO's drift, or a
   # false obstacle) moves to the nearest plannable cell within half a metre; a start in one
-  # (after a bump), within a metre. Paths keep 1 m from what is mapped where the passage
-  # allows (the 2.5 m aisles' middle), which needs A*: clearance_m (planner README).
+  # (after a bump), within a metre. A goal blocked beyond that is approached: the path leads to
+  # the reachable cell nearest it (within 5 m), and a closer look decides (seed 2's aisle 3).
+  # Paths keep 1 m from what is mapped where the passage allows (the 2.5 m aisles' middle),
+  # which needs A*: clearance_m (planner README).
   # It looks at each new map (20 Hz) and plans again when the map blocks the next 2 m of its
   # path, inflation and the shadow behind mapped faces included, which the controller's own
   # check (the mapper's cells under a waypoint) does not see: seeds 4 and 8 touched racks
@@ -91,6 +93,7 @@ nodes:
       unknown_near_blocked_m: 0.5
       unknown_near_blocked_min_cells: 3
       goal_tolerance_m: 0.5
+      goal_approach_m: 5.0
       start_tolerance_m: 1.0    # an estimate in a mapped obstacle (after a bump) plans its way out
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
 

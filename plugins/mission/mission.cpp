@@ -130,6 +130,8 @@ std::string_view path_status_name(omniflow::PathStatus status) {
       return "no map";
     case omniflow::PathStatus::kNoPose:
       return "no pose";
+    case omniflow::PathStatus::kApproach:
+      return "the approach toward a blocked goal ended";
   }
   return "?";
 }
@@ -221,7 +223,16 @@ class Mission final : public omniflow::Node {
     }
     const omniflow::TrackingStatus* status = status_in_.get();
     if (status != nullptr && status->path_sequence == request_sequence_ && path_answered_) {
-      if (status->state == TrackingState::kGoalReached) return finish_goal(Outcome::kReached);
+      if (status->state == TrackingState::kGoalReached) {
+        if (answer_status_ != omniflow::PathStatus::kApproach)
+          return finish_goal(Outcome::kReached);
+        // The end of an approach toward a goal the map blocked: from here, with the closer
+        // look on the map, the planner either finds the goal or says why not.
+        ++result.approaches;
+        if (++result.replans > max_replans_) return finish_goal(Outcome::kTooManyReplans);
+        request(context, /*replan=*/true);
+        return omniflow::Status::ok();
+      }
       if (status->state == TrackingState::kNoPath) {
         result.answer = answer_status_;
         if (no_path_retry_ns_ == 0 || result.replans >= max_replans_)
@@ -277,6 +288,7 @@ class Mission final : public omniflow::Node {
     std::int64_t ended_ns = 0;
     std::uint32_t replans = 0;
     std::uint32_t no_path_retries = 0;  ///< Of the re-plans, those after a "no path" answer.
+    std::uint32_t approaches = 0;       ///< Of the re-plans, those at the end of an approach path.
     omniflow::PathStatus answer = omniflow::PathStatus::kValid;  ///< Why there was no path.
     /// Where the robot truly stood when the goal ended, from the goal (NaN: no true pose).
     double true_distance_m = std::numeric_limits<double>::quiet_NaN();
@@ -403,7 +415,9 @@ class Mission final : public omniflow::Node {
     answer_status_ = path.status;
     answered_ns_ = now_ns_;
     path_.clear();
-    if (path.status != omniflow::PathStatus::kValid) return;
+    if (path.status != omniflow::PathStatus::kValid &&
+        path.status != omniflow::PathStatus::kApproach)
+      return;
     path_.assign(path.waypoints.begin(), path.waypoints.end());
     for (const auto& w : path.waypoints)
       keep(planned_, {w.x_m, w.z_m});
@@ -500,11 +514,16 @@ class Mission final : public omniflow::Node {
                                       ? fmt::format(" ({} after no path: {})", r.no_path_retries,
                                                     path_status_name(r.answer))
                                       : "";
+      const std::string approached =
+          r.approaches > 0
+              ? fmt::format(" ({} at the end of an approach toward it: the map blocked it)",
+                            r.approaches)
+              : "";
       fmt::print(
-          "  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s){}{}{}\n",
+          "  {}. {} ({:.2f}, {:.2f}): {} after {:.1f} s (at t = {:.1f} s), {} re-plan(s){}{}{}{}\n",
           k + 1, g.name, g.x_m, g.z_m, outcome,
           static_cast<double>(r.ended_ns - r.started_ns) * 1e-9,
-          static_cast<double>(r.ended_ns) * 1e-9, r.replans, retried, collided, truly);
+          static_cast<double>(r.ended_ns) * 1e-9, r.replans, retried, approached, collided, truly);
     }
     const std::size_t n = cross_track_error_.samples();
     if (n > 0) {

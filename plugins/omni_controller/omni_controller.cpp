@@ -48,7 +48,9 @@ constexpr omniflow::ParamDecl kOwnParams[] = {
 constexpr auto kParams = omniflow::join_params(kOwnParams, omniflow::kOmniGeometryParams);
 
 constexpr omniflow::PortDecl kPorts[] = {
-    {"path", PortDirection::kInput, omniflow::Path::kTypeName, true, "Planned path, world frame"},
+    {"path", PortDirection::kInput, omniflow::Path::kTypeName, true,
+     "Planned path, world frame: one of status valid or approach is driven, any other stops the "
+     "robot (no path)"},
     {"pose", PortDirection::kInput, omniflow::PlanarPose::kTypeName, true,
      "Estimated pose, world frame"},
     {"grid", PortDirection::kInput, omniflow::OccupancyGrid::kTypeName, false,
@@ -118,7 +120,10 @@ class OmniController final : public omniflow::Node {
     if (path_in_.fresh()) {
       const omniflow::Path& path = *path_in_.get();
       path_sequence_ = path.header.sequence_number;
-      if (path.status != omniflow::PathStatus::kValid) {
+      // An approach toward a blocked goal is driven as any path; the mission tells its end from
+      // the goal's.
+      if (path.status != omniflow::PathStatus::kValid &&
+          path.status != omniflow::PathStatus::kApproach) {
         tracker.set_no_path();
       } else if (pose != nullptr) {
         tracker.set_path(path.waypoints, pose->x_m, pose->z_m, pose->theta_rad);

@@ -29,6 +29,12 @@ constexpr omniflow::ParamDecl kParams[] = {
     {"goal_tolerance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "A goal in a blocked or inflated cell is moved to the nearest plannable cell within this "
      "distance (as Nav2's planners' tolerance); 0: such a goal is refused"},
+    {"goal_approach_m", ParamType::kDouble, "m", "0.0", 0.0, 1000.0, nullptr,
+     "A goal that is blocked (beyond goal_tolerance_m) or unreachable on this map is approached: "
+     "the path leads to the reachable cell nearest it within this distance, if that is nearer "
+     "than the start by more than goal_tolerance_m (and a cell's diagonal), with status "
+     "approach. On a map being built a closer look may clear a false obstacle; with "
+     "replan_blocked_path the goal is planned again as soon as a new map frees it. 0: refused"},
     {"start_tolerance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "A start in an obstacle of the map (a built map's false obstacle, or an estimate that "
      "drifted into a wall) first goes straight to the nearest plannable cell within this "
@@ -76,7 +82,8 @@ constexpr omniflow::PortDecl kPorts[] = {
      "The controller's progress along the path (replan_blocked_path)"},
     {"path", PortDirection::kOutput, omniflow::Path::kTypeName, false,
      "Cell centres from the robot's cell to the goal's, world frame, with length_m; status: valid, "
-     "no path, start blocked, goal blocked, out of map, no map or no pose (then no waypoints); "
+     "no path, start blocked, goal blocked, out of map, no map or no pose (then no waypoints), or "
+     "approach (toward a blocked goal: goal_approach_m); "
      "header.sequence_number: the answered goal's"},
 };
 
@@ -136,6 +143,7 @@ class Planner final : public omniflow::Node {
           "looks at each new map between goals");
     }
     goal_tolerance_m_ = p.get_double("goal_tolerance_m");
+    goal_approach_m_ = p.get_double("goal_approach_m");
     start_tolerance_m_ = p.get_double("start_tolerance_m");
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
@@ -146,10 +154,11 @@ class Planner final : public omniflow::Node {
   }
 
   omniflow::Status stop() override {
-    if (replan_blocked_path_) {
+    if (replan_blocked_path_ || goal_approach_m_ > 0.0) {
       fmt::print(
-          "planner: {} plan(s) for goals, {} more because a new map blocked the path ahead\n",
-          goal_plans_, blocked_path_plans_);
+          "planner: {} plan(s) for goals, {} more because a new map blocked the path ahead; {} "
+          "of them toward a blocked goal\n",
+          goal_plans_, blocked_path_plans_, approach_plans_);
     }
     return omniflow::Status::ok();
   }
@@ -220,18 +229,34 @@ class Planner final : public omniflow::Node {
         start = out;
       }
     }
-    planning::GridSearch& search = map_->search();
     // JPS and JPS+ find the same path with the same expansions (tested), so which one runs is a
     // matter of speed only: the table once the map holds still, the online scan before.
-    const bool use_table = search.jump_table_bytes() > 0 || queries_on_map_ >= kQueriesBeforeTable;
+    const bool use_table =
+        map_->search().jump_table_bytes() > 0 || queries_on_map_ >= kQueriesBeforeTable;
     ++queries_on_map_;
-    planning::PlanResult result =
-        algorithm_ == Algorithm::kJps ? (use_table ? search.jump_point_search_plus(start, target)
-                                                   : search.jump_point_search(start, target))
-        : algorithm_ == Algorithm::kDijkstra ? search.dijkstra(start, target, connectivity_)
-                                             : search.astar(start, target, connectivity_);
+    planning::PlanResult result = search_path(start, target, use_table);
     path.status = to_path_status(result.status);
+    bool approach = false;
+    const bool goal_blocked = path.status == omniflow::PathStatus::kGoalBlocked;
+    if ((result.status == planning::PlanStatus::kGoalBlocked ||
+         result.status == planning::PlanStatus::kNoPath) &&
+        goal_approach_m_ > 0.0) {
+      const planning::Cell goal_cell = cell_of(*grid, goal->x_m, goal->z_m);
+      const planning::Cell nearer = nearest_reachable(start, goal_cell, grid->resolution_m);
+      if (nearer != start) {
+        planning::PlanResult toward = search_path(start, nearer, use_table);
+        if (toward.status == planning::PlanStatus::kFound) {
+          result = std::move(toward);
+          approach = true;
+          path.status = omniflow::PathStatus::kApproach;
+          ++approach_plans_;
+        }
+      }
+    }
     if (!blocked_path_replan) last_path_valid_ = result.status == planning::PlanStatus::kFound;
+    // Once a new map has freed the goal, one plan is tried; if it finds no path, the robot
+    // goes on with its approach and the mission asks again at its end.
+    approach_for_blocked_goal_ = approach && goal_blocked;
     if (result.status != planning::PlanStatus::kFound) return omniflow::Status::ok();
     path.length_m = result.length * grid->resolution_m;
     if (!escape_.empty()) {
@@ -281,6 +306,59 @@ class Planner final : public omniflow::Node {
  private:
   enum class Algorithm { kAstar, kJps, kDijkstra };
 
+  planning::PlanResult search_path(planning::Cell start, planning::Cell target, bool use_table) {
+    planning::GridSearch& search = map_->search();
+    return algorithm_ == Algorithm::kJps ? (use_table ? search.jump_point_search_plus(start, target)
+                                                      : search.jump_point_search(start, target))
+           : algorithm_ == Algorithm::kDijkstra ? search.dijkstra(start, target, connectivity_)
+                                                : search.astar(start, target, connectivity_);
+  }
+
+  /// The cell reachable from `start` (breadth-first over the searched grid's free cells, with the
+  /// search's connectivity and no corner cutting, so the search reaches it too) nearest `goal`
+  /// within goal_approach_m, if it is nearer than `start` by more than goal_tolerance_m and a
+  /// cell's diagonal; else `start`. Ties: the first in row order, so the choice is deterministic.
+  planning::Cell nearest_reachable(planning::Cell start, planning::Cell goal, double resolution_m) {
+    const planning::Grid& searched = map_->searched();
+    if (!searched.free(start)) return start;
+    const auto squared = [&](planning::Cell c) {
+      const double dx = c.x - goal.x, dy = c.y - goal.y;
+      return dx * dx + dy * dy;
+    };
+    const double reach = goal_approach_m_ / resolution_m;
+    const double progress = std::max(goal_tolerance_m_ / resolution_m, std::sqrt(2.0));
+    const double from_start = std::sqrt(squared(start)) - progress;
+    if (from_start <= 0.0) return start;
+    double best_squared = std::min(reach * reach, from_start * from_start) + 1e-9;
+    planning::Cell best = start;
+    reached_.assign(searched.cell_count(), 0);
+    queue_.clear();
+    queue_.push_back(start);
+    reached_[searched.index(start)] = 1;
+    const bool eight = connectivity_ == planning::Connectivity::kEight;
+    for (std::size_t head = 0; head < queue_.size(); ++head) {
+      const planning::Cell c = queue_[head];
+      const double d = squared(c);
+      if (d < best_squared || (d == best_squared && searched.index(c) < searched.index(best))) {
+        best = c;
+        best_squared = d;
+      }
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          if ((dx == 0 && dy == 0) || (!eight && dx != 0 && dy != 0)) continue;
+          const planning::Cell n{c.x + dx, c.y + dy};
+          if (!searched.free(n) || reached_[searched.index(n)] != 0) continue;
+          if (dx != 0 && dy != 0 &&
+              (!searched.free({c.x + dx, c.y}) || !searched.free({c.x, c.y + dy})))
+            continue;
+          reached_[searched.index(n)] = 1;
+          queue_.push_back(n);
+        }
+      }
+    }
+    return best;
+  }
+
   /// Whether a new map blocks the last path sent, from the controller's target waypoint on. The
   /// cells within the inflation radius of the robot do not count: the robot is there already,
   /// and a new plan would start there too (as omni_controller's path_clearance_m).
@@ -305,13 +383,21 @@ class Planner final : public omniflow::Node {
     // A grid that grew since moved its origin by whole cells; one of another resolution is a
     // new map altogether, and the path is planned again on it.
     if (grid->resolution_m != sent_resolution_m_) return true;
+    const planning::Grid& searched = map_->searched();
+    if (approach_for_blocked_goal_) {
+      const planning::Cell goal_at = cell_of(*grid, goal->x_m, goal->z_m);
+      const bool goal_free =
+          searched.free(goal_at) ||
+          (goal_tolerance_m_ > 0.0 && searched.inside(goal_at) &&
+           searched.free(nearest_free(goal_at, goal_tolerance_m_ / grid->resolution_m)));
+      if (goal_free) return true;
+    }
     const planning::Cell shift{
         static_cast<int>(std::lround((sent_origin_x_m_ - grid->origin_x_m) / grid->resolution_m)),
         static_cast<int>(std::lround((sent_origin_z_m_ - grid->origin_z_m) / grid->resolution_m))};
     const auto sent_cell = [&](std::size_t k) {
       return planning::Cell{sent_cells_[k].x + shift.x, sent_cells_[k].y + shift.y};
     };
-    const planning::Grid& searched = map_->searched();
     const double near_m = inflation_radius_m_ + grid->resolution_m;
     const planning::Cell goal_cell = sent_cell(sent_cells_.size() - 1);
     double ahead_cells = 0.0;
@@ -503,6 +589,11 @@ class Planner final : public omniflow::Node {
   double unknown_near_blocked_m_ = 0.0;
   std::uint32_t unknown_near_blocked_min_cells_ = 1;
   double goal_tolerance_m_ = 0.0;
+  double goal_approach_m_ = 0.0;
+  /// The last path sent leads toward a goal in an obstacle (goal_approach_m): a map that frees
+  /// the goal is a reason to plan again.
+  bool approach_for_blocked_goal_ = false;
+  std::vector<std::uint8_t> reached_;  ///< nearest_reachable's visited cells.
   double start_tolerance_m_ = 0.0;
   bool replan_blocked_path_ = false;
   double replan_lookahead_m_ = 0.0;
@@ -517,7 +608,7 @@ class Planner final : public omniflow::Node {
   std::uint32_t sent_sequence_ = 0;
   std::int64_t sent_ns_ = 0;
   bool last_path_valid_ = false;
-  std::uint64_t goal_plans_ = 0, blocked_path_plans_ = 0;
+  std::uint64_t goal_plans_ = 0, blocked_path_plans_ = 0, approach_plans_ = 0;
   /// Queries a map answers unchanged before jps reads it through a JPS+ table.
   static constexpr std::uint64_t kQueriesBeforeTable = 3;
   std::unique_ptr<planning::PlanningMap> map_;

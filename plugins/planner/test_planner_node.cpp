@@ -219,6 +219,49 @@ TEST_CASE("a goal in an obstacle moves to the nearest plannable cell within the 
   CHECK(kept.waypoints.back().z_m == Approx(0.35));
 }
 
+TEST_CASE("goal_approach_m leads toward a blocked or unreachable goal with status approach") {
+  auto plan = [](const std::string& start, const std::string& goal, const std::string& extra) {
+    const auto outcome = omniflow::testing::run_graph(with_rows(graph(start, goal, extra)));
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").back();
+  };
+  // Inflated by a cell, the wall takes columns 4-6 and closes the gap. The goal in it at (5, 1)
+  // is out of a 0.15 m tolerance; the reachable cell nearest it is (3, 1), two cells off.
+  const std::string inflated = "inflation_radius_m: 0.1, goal_tolerance_m: 0.15";
+  for (const char* algorithm : {"astar", "jps", "dijkstra"}) {
+    INFO(algorithm);
+    const omniflow::Path toward =
+        plan("x_m: 0.05, z_m: 0.05", "x_m: 0.55, z_m: 0.15",
+             inflated + ", goal_approach_m: 1.0, algorithm: " + algorithm);
+    REQUIRE(toward.status == omniflow::PathStatus::kApproach);
+    CHECK(toward.waypoints.front().x_m == Approx(0.05));
+    CHECK(toward.waypoints.back().x_m == Approx(0.35));
+    CHECK(toward.waypoints.back().z_m == Approx(0.15));
+  }
+  // A free goal beyond the closed gap, (9, 0): the nearest reachable cell is (3, 0).
+  const omniflow::Path around =
+      plan("x_m: 0.05, z_m: 0.05", "x_m: 0.95, z_m: 0.05", inflated + ", goal_approach_m: 1.0");
+  REQUIRE(around.status == omniflow::PathStatus::kApproach);
+  CHECK(around.waypoints.back().x_m == Approx(0.35));
+  CHECK(around.waypoints.back().z_m == Approx(0.05));
+  // Refused as before: without goal_approach_m; when the nearest reachable cell is beyond it
+  // (two cells against 1.5); and when the start is that near already, closer than the tolerance
+  // (0.15 m) to what it could reach.
+  CHECK(plan("x_m: 0.05, z_m: 0.05", "x_m: 0.55, z_m: 0.15", inflated).status ==
+        omniflow::PathStatus::kGoalBlocked);
+  CHECK(plan("x_m: 0.05, z_m: 0.05", "x_m: 0.55, z_m: 0.15", inflated + ", goal_approach_m: 0.15")
+            .status == omniflow::PathStatus::kGoalBlocked);
+  CHECK(plan("x_m: 0.25, z_m: 0.15", "x_m: 0.55, z_m: 0.15", inflated + ", goal_approach_m: 1.0")
+            .status == omniflow::PathStatus::kGoalBlocked);
+  CHECK(plan("x_m: 0.15, z_m: 0.15", "x_m: 0.55, z_m: 0.15", inflated + ", goal_approach_m: 1.0")
+            .status == omniflow::PathStatus::kApproach);
+  // The range's top, 1000 m, reaches the whole grid and finds the same cell.
+  const omniflow::Path far =
+      plan("x_m: 0.05, z_m: 0.05", "x_m: 0.55, z_m: 0.15", inflated + ", goal_approach_m: 1000");
+  REQUIRE(far.status == omniflow::PathStatus::kApproach);
+  CHECK(far.waypoints.back().x_m == Approx(0.35));
+}
+
 TEST_CASE(
     "a start in an obstacle goes straight to the nearest plannable cell within the tolerance") {
   auto plan = [](const std::string& start, const std::string& extra) {
@@ -302,10 +345,10 @@ TEST_CASE("clearance_m keeps a path in the middle of a passage and needs astar o
 namespace {
 // A robot that stands still at the west end of a 10 x 5 grid, with the goal at the east end sent
 // once, and the controller's status fed back: the map changes at 0.2 s to `after`.
-std::string changing_map_graph(const std::string& after, double robot_x_m = 0.05,
-                               const std::string& planner = "rate_hz: 100", bool tracking = true,
-                               const std::string& params = "") {
-  const std::string free = "........../........../........../........../..........";
+std::string changing_map_graph(
+    const std::string& after, double robot_x_m = 0.05, const std::string& planner = "rate_hz: 100",
+    bool tracking = true, const std::string& params = "",
+    const std::string& free = "........../........../........../........../..........") {
   return R"(
 scheduler: {base_rate_hz: 100, duration_s: 0.5}
 nodes:
@@ -404,6 +447,33 @@ TEST_CASE(
   const std::string by_goal = "........../........../........../......##../..........";
   CHECK(paths(by_goal, ", goal_tolerance_m: 0.35") == 1);
   CHECK(paths(by_goal, ", goal_tolerance_m: 0.1") == 2);
+}
+
+TEST_CASE("replan_blocked_path plans to a goal it was approaching once a new map frees it") {
+  // The goal's cell (9, 2) and its neighbour (8, 2) are blocked until 0.2 s; the approach leads
+  // to (9, 0), the first in row order of the two reachable cells two cells from it.
+  const std::string goal_blocked = "........../........../........##/........../..........";
+  const std::string params = ", goal_approach_m: 1.0";
+  const auto freed = omniflow::testing::run_graph(
+      changing_map_graph("........../........../........../........../..........", 0.05,
+                         "rate_hz: 100", true, params, goal_blocked));
+  REQUIRE(freed.error.empty());
+  const auto& paths = freed.paths.at("planner.path");
+  REQUIRE(paths.size() == 2);
+  REQUIRE(paths[0].status == omniflow::PathStatus::kApproach);
+  CHECK(paths[0].waypoints.back().x_m == Approx(0.95));
+  CHECK(paths[0].waypoints.back().z_m == Approx(0.05));
+  CHECK(paths[1].header.stamp_ns >= 200'000'000);
+  CHECK(paths[1].header.sequence_number == paths[0].header.sequence_number);
+  REQUIRE(paths[1].status == omniflow::PathStatus::kValid);
+  CHECK(paths[1].waypoints.back().x_m == Approx(0.95));
+  CHECK(paths[1].waypoints.back().z_m == Approx(0.25));
+  // A map that leaves the goal blocked (and the approach clear) asks for nothing.
+  const auto kept = omniflow::testing::run_graph(
+      changing_map_graph("#........./........../........##/........../..........", 0.05,
+                         "rate_hz: 100", true, params, goal_blocked));
+  REQUIRE(kept.error.empty());
+  CHECK(kept.paths.at("planner.path").size() == 1);
 }
 
 TEST_CASE("simplify_path sends the turns only, and no line of it crosses an obstacle") {

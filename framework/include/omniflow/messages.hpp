@@ -257,7 +257,8 @@ struct Waypoint {
   }
 };
 
-/// Whether a plan exists; a path that is not kValid has no waypoints and says why.
+/// Whether a plan exists; a path that is neither kValid nor kApproach has no waypoints and says
+/// why.
 enum class PathStatus : std::uint8_t {
   kValid = 0,
   kNoPath = 1,        ///< The goal is not reachable from the start.
@@ -266,6 +267,10 @@ enum class PathStatus : std::uint8_t {
   kOutOfMap = 4,
   kNoMap = 5,   ///< No occupancy grid has arrived yet.
   kNoPose = 6,  ///< No pose to plan from has arrived yet.
+  /// The goal is blocked or unreachable on this map, and the path leads to the reachable cell
+  /// nearest it: on a map being built, a closer look may clear the way (planner's
+  /// goal_approach_m). Arriving is not reaching the goal.
+  kApproach = 7,
 };
 
 /// A planned path of metric waypoints in the world frame (cell centres for grid plans).
