@@ -470,6 +470,43 @@ TEST_CASE("metric scale from the wheels: a straight drive comes out in metres") 
   CHECK(last.scale_stddev < 0.05);
 }
 
+TEST_CASE("toward a wall on depths still at their prior: tracked with the centre from the wheels") {
+  // As after a turn in place (seed 4 of the vision tour, t = 487.6 s): a keyframe whose depths
+  // are all priors, off by a factor, and the robot drives straight at the wall 2.9 m ahead. The
+  // wheels give the optical centre; a point then fits only within its depth's uncertainty. With
+  // the depths 3 times too far, the plain outlier test's share (under 0.5 from the 10th frame,
+  // 800 of 1985 points) lost frames until they converged, as it lost 13 in closed loop.
+  Camera camera(2.2);
+  vo::Settings s = settings();
+  s.planar_motion = true;
+  vo::DirectVisualOdometry odometry(s, 640, 480, Camera::intrinsics());
+  vo::GroundPose pose{2.86, 11.5, -M_PI};
+  (void)odometry.process(camera.render(pose).data(), 640, &pose);
+  const double factor = GENERATE(0.4, 3.0);
+  INFO("depths " << factor << " times the true ones");
+  odometry.set_keyframe_depths(camera.depth().data(), 0.6, /*converged=*/false, factor);
+  std::uint32_t lost = 0;
+  int assisted = 0;
+  double worst_error_m = 0.0, worst_heading_rad = 0.0;
+  for (int i = 1; i <= 30; ++i) {  // 0.15 m at 0.3 m/s
+    pose.x_m -= 0.3 / 60.0;
+    const vo::FrameResult r = odometry.process(camera.render(pose).data(), 640, &pose);
+    lost = r.lost_frames;
+    if (!r.pose_valid) continue;
+    assisted += r.wheel_assisted ? 1 : 0;
+    worst_error_m =
+        std::max(worst_error_m, std::hypot(r.robot.x_m - pose.x_m, r.robot.z_m - pose.z_m));
+    worst_heading_rad = std::max(
+        worst_heading_rad, std::abs(std::remainder(r.robot.theta_rad - pose.theta_rad, 2 * M_PI)));
+  }
+  INFO("lost " << lost << " frames; " << assisted << " with the centre from the wheels; worst "
+               << worst_error_m << " m and " << worst_heading_rad << " rad off");
+  CHECK(lost == 0);
+  CHECK(assisted > 0);
+  CHECK(worst_error_m < 0.02);
+  CHECK(worst_heading_rad < 0.01);
+}
+
 TEST_CASE("a map-matching offset moves the next keyframe, by the gain and at most the cap") {
   vo::Settings s = settings();
   s.planar_motion = true;

@@ -144,6 +144,7 @@ DirectVisualOdometry::Evaluation DirectVisualOdometry::evaluate(int level, const
     const float dv_dmu = fy * inverse_z * (translation.y() - yh * translation.z());
     float gxx = 0, gxy = 0, gyy = 0, gxa = 0, gya = 0, gxb = 0, gyb = 0, aa = 0, ab = 0, bb = 0;
     float rx = 0, ry = 0, ra = 0, rb = 0, r2 = 0;
+    float r2_within_depth = 0;  // r^2 in units of the image noise alone, eq. 2's weight applied
     float energy = 0;
     for (int p = 0; p < kPatternSize; ++p) {
       const PixelSample s = frame_.sample(level, u + pattern_[p].x(), v + pattern_[p].y());
@@ -170,7 +171,9 @@ DirectVisualOdometry::Evaluation DirectVisualOdometry::evaluate(int level, const
       ra += w * ja * r;
       rb -= w * r;
       r2 += r * r;
+      r2_within_depth += r * r * w_eq2 * two_sigma_i2;
     }
+    result.consistent_within_depth += r2_within_depth <= outlier2 ? 1 : 0;
     if (r2 > outlier2) {
       result.energy += penalty;
       continue;
@@ -335,9 +338,16 @@ bool DirectVisualOdometry::track(const SE3& prediction_a, const SE3& prediction_
   // keyframe most points are at their prior and fail the outlier test under any translation
   // (KITTI's 1.2 m a frame: a keyframe a frame), and right after a turn few have a depth yet but
   // all agree on the rotation.
+  // With the optical centre from the wheels (too few converged depths), a point's residual is
+  // also its depth's error: moving toward a wall after a turn in place, the epipole is in the
+  // middle of the image, the depths converge slowly there, and the points at their prior
+  // failed the share (seed 4 of the vision tour, t = 487.6 s: 13 frames lost, the rotation
+  // fitting). Then a point counts if it fits within its depth's uncertainty (eq. 2).
   const Evaluation& e = final_evaluation;
-  const bool share_met = e.inliers >= settings_.min_inlier_share * e.visible ||
-                         e.inliers_with_depth >= settings_.min_inlier_share * e.visible_with_depth;
+  const bool share_met =
+      e.inliers >= settings_.min_inlier_share * e.visible ||
+      e.inliers_with_depth >= settings_.min_inlier_share * e.visible_with_depth ||
+      (fix_translation_ && e.consistent_within_depth >= settings_.min_inlier_share * e.visible);
   return final_evaluation.inliers >= settings_.min_inliers && share_met &&
          rms <= settings_.max_residual_rms && std::isfinite(alpha) && alpha > 0.05;
 }
@@ -695,16 +705,17 @@ void DirectVisualOdometry::make_keyframe(const std::optional<SE3>& new_from_old)
   have_keyframe_ = true;
 }
 
-void DirectVisualOdometry::set_keyframe_depths(const float* depth_m, double relative_stddev) {
+void DirectVisualOdometry::set_keyframe_depths(const float* depth_m, double relative_stddev,
+                                               bool converged, double depth_factor) {
   for (Point& point : points_) {
     const float depth =
         depth_m[static_cast<std::size_t>(point.v) * width_ + static_cast<std::size_t>(point.u)];
     if (!(depth > 0.0F) || !std::isfinite(depth)) continue;
-    point.inverse_depth = 1.0F / depth;
+    point.inverse_depth = static_cast<float>(1.0 / (depth * depth_factor));
     const double sigma = relative_stddev * point.inverse_depth;
     point.variance = static_cast<float>(sigma * sigma);
     point.observations = 1;
-    point.converged = true;
+    point.converged = converged;
   }
   if (state_ == VisualOdometryState::kInitializing) state_ = VisualOdometryState::kTracking;
 }

@@ -163,9 +163,11 @@ class DirectVisualOdometry final {
   double position_correction_sum_m() const { return position_correction_sum_m_; }
 
   /// Gives the current keyframe's points the depths of a depth image (metres along the optical
-  /// axis, row-major, width x height; 0 or non-finite: unknown), converged, with variance
-  /// `relative_stddev` of mu squared. For an RGB-D camera, and for tests that need exact depths.
-  void set_keyframe_depths(const float* depth_m, double relative_stddev);
+  /// axis, row-major, width x height; 0 or non-finite: unknown), times `depth_factor`, with
+  /// variance `relative_stddev` of mu squared, converged or (`converged` false) still a prior.
+  /// For an RGB-D camera, and for tests that need exact (or wrong) depths.
+  void set_keyframe_depths(const float* depth_m, double relative_stddev, bool converged = true,
+                           double depth_factor = 1.0);
 
   const Settings& settings() const { return settings_; }
   int width() const { return width_; }
@@ -212,6 +214,9 @@ class DirectVisualOdometry final {
     /// are): the tracking checks' share. A point still at its prior projects wrong under any
     /// translation and fails the outlier test however good the pose.
     int visible_with_depth = 0, inliers_with_depth = 0;
+    /// Visible points whose residual passes the outlier test once eq. 2's weight has taken out
+    /// what their depth's variance explains (so at least the inliers).
+    int consistent_within_depth = 0;
     double residual_squared_sum = 0.0;
     int residual_count = 0;
   };
