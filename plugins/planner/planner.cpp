@@ -343,18 +343,11 @@ class Planner final : public omniflow::Node {
         best = c;
         best_squared = d;
       }
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          if ((dx == 0 && dy == 0) || (!eight && dx != 0 && dy != 0)) continue;
-          const planning::Cell n{c.x + dx, c.y + dy};
-          if (!searched.free(n) || reached_[searched.index(n)] != 0) continue;
-          if (dx != 0 && dy != 0 &&
-              (!searched.free({c.x + dx, c.y}) || !searched.free({c.x, c.y + dy})))
-            continue;
-          reached_[searched.index(n)] = 1;
-          queue_.push_back(n);
-        }
-      }
+      for_each_step(searched, c, eight, [&](planning::Cell n) {
+        if (reached_[searched.index(n)] != 0) return;
+        reached_[searched.index(n)] = 1;
+        queue_.push_back(n);
+      });
     }
     return best;
   }
@@ -533,16 +526,27 @@ class Planner final : public omniflow::Node {
         std::reverse(escape_.begin(), escape_.end());
         return;
       }
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const planning::Cell n{c.x + dx, c.y + dy};
-          if ((dx == 0 && dy == 0) || !mapped.free(n) || parent_[index(n)] >= 0) continue;
-          if (dx != 0 && dy != 0 &&
-              (!mapped.free({c.x + dx, c.y}) || !mapped.free({c.x, c.y + dy})))
-            continue;
-          parent_[index(n)] = static_cast<std::int64_t>(index(c));
-          queue_.push_back(n);
-        }
+      for_each_step(mapped, c, /*eight=*/true, [&](planning::Cell n) {
+        if (parent_[index(n)] >= 0) return;
+        parent_[index(n)] = static_cast<std::int64_t>(index(c));
+        queue_.push_back(n);
+      });
+    }
+  }
+
+  /// Calls `visit` for each neighbour of `c` free in `grid`, in row order: 8-connected without
+  /// corner cutting (a diagonal step needs both cells beside it free), or 4-connected.
+  template <class Visit>
+  static void for_each_step(const planning::Grid& grid, planning::Cell c, bool eight,
+                            Visit&& visit) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        if ((dx == 0 && dy == 0) || (!eight && dx != 0 && dy != 0)) continue;
+        const planning::Cell n{c.x + dx, c.y + dy};
+        if (!grid.free(n)) continue;
+        if (dx != 0 && dy != 0 && (!grid.free({c.x + dx, c.y}) || !grid.free({c.x, c.y + dy})))
+          continue;
+        visit(n);
       }
     }
   }
