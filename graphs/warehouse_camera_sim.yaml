@@ -1,7 +1,8 @@
-# The default warehouse tour (graphs/warehouse_sim.yaml) with the robot's camera: camera_sim
+# The known-map warehouse tour (graphs/warehouse_sim.yaml) with the robot's camera: camera_sim
 # renders the warehouse of config/worlds/warehouse.yaml from the robot's true pose at 60 Hz
 # (640x480, 90 degrees, 0.3 m above the floor, level and looking ahead, as the paper mounts it).
-# Nothing reads the images yet: visual odometry comes next. Record them and replay:
+# Nothing reads the images here (graphs/vo_warehouse_sim.yaml tracks them with direct VO).
+# Record them and replay:
 #
 # Run:    build/bin/omniflow run graphs/warehouse_camera_sim.yaml --duration 20 --record cam.mcap
 # Replay: build/bin/omniflow replay cam.mcap --verify

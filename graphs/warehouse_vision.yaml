@@ -1,4 +1,5 @@
-# The paper's whole system, simulated: the robot drives the warehouse tour with no map given.
+# The default graph (scripts/setup-and-run): the paper's whole system, simulated. The robot
+# drives the warehouse tour with no map given; graphs/warehouse_sim.yaml is the known-map variant.
 # Its camera (camera_sim, 60 Hz) feeds direct visual odometry; VO's keyframe points build the
 # occupancy grid (grid_mapper) that the planner plans on; the Kalman filter fuses VO's pose
 # (eq. 7) with the encoders; the Fig. 4 tracker drives. The true map serves only the simulator
@@ -9,7 +10,8 @@
 #
 # Simulated only, for now: in --mode realtime the camera's 1 ms deadline is shorter than a
 # render (2.5-3.3 ms), so every frame is discarded and VO fails the run for lack of images
-# (plugins/grid_mapper/README.md, "Realtime").
+# (plugins/grid_mapper/README.md, "Realtime"; a 4 ms camera that would run there failed 3
+# tours of 5 in simulation, where this graph completes seeds 1-20).
 #
 # Run:   build/bin/omniflow run graphs/warehouse_vision.yaml     (report + warehouse_vision.png)
 # Check: build/bin/omniflow check graphs/warehouse_vision.yaml
@@ -19,7 +21,10 @@ description: The paper's system in closed loop - camera, direct VO, grid mapping
 scheduler:
   mode: simulated        # as fast as possible, deterministic
   base_rate_hz: 1000     # the encoder and filter rate
-  duration_s: 900        # an upper bound: the mission ends the run when its goals are done
+  # An upper bound beyond the goals' timeouts (4 x mission.goal_timeout_s): the mission ends the
+  # run when its goals are done or given up, so that a tour too slow fails it (a run cut by the
+  # clock reports the goal under way, and exits 0, as a --duration asks).
+  duration_s: 3000
   seed: 7
   threads: 3             # control loop, localisation, mapping and planning
 
@@ -42,6 +47,15 @@ nodes:
       # map's paths keep a metre from what is mapped and turn often, and Fig. 4 stops at each
       # turn. 300 s (the default) gave seed 4's home leg up 0.5 m short of it, still moving.
       goal_timeout_s: 600
+
+  # Goal, cancel, stop and resume from DDS (RViz's 2D Goal Pose, `omniflow monitor goal`),
+  # checked against the map being built (unknown cells pass). A source: what arrived is
+  # recorded, and replay feeds it from the log.
+  - name: remote
+    plugin: remote_commands
+    rate_hz: 100
+    deadline_s: 0
+    source: true
 
   # Keyframe points to the grid (eq. 4-5, free space along the rays), on the mapping worker.
   # It polls (VO's sets come at most every 6 frames, 100 ms) so that the planner has a grid,
@@ -201,3 +215,29 @@ connections:
   - {from: controller.status, to: mission.status, delay: true}
   # Where the controller is along the path: the planner checks the path from there on.
   - {from: controller.status, to: planner.tracking, delay: true}
+  - mapper.grid -> remote.grid
+  - remote.command -> mission.remote
+  - remote.command -> controller.remote
+
+# The robot's state on DDS (docs/dds.md), as graphs/warehouse_sim.yaml publishes it, plus the map
+# being built and VO's status: `ros2 topic echo /robot1/odom`, RViz on /robot1/map, or
+# `omniflow monitor`. Simulated runs publish every message they decimate to (waiting for the
+# publisher: time is logical); realtime runs never wait and count what they drop.
+dds:
+  domain_id: 0
+  namespace: robot1
+  config: ../config/cyclonedds.xml
+  health_rate_hz: 1
+  publish:
+    - {channel: filter.state, topic: odom, rate_hz: 50}                   # nav_msgs/Odometry
+    - {channel: filter.state, topic: filter_state, profile: omniflow, rate_hz: 50}  # the 6x6
+    - {channel: mapper.full_grid, topic: map, rate_hz: 1}  # nav_msgs/OccupancyGrid, being built
+    - {channel: planner.path, topic: plan}               # nav_msgs/Path, latched
+    - {channel: mission.goal, topic: goal, reliability: reliable, durability: transient_local}
+    - {channel: mission.mission_status, topic: mission, rate_hz: 2}       # omniflow profile
+    - {channel: camera.image, topic: camera/image, rate_hz: 2}  # sensor_msgs/Image, decimated
+    - {channel: vo.status, topic: vo_status, profile: omniflow, rate_hz: 10}
+    - {channel: robot.wheel_speeds, topic: wheel_speeds, rate_hz: 50}     # sensor_msgs/JointState
+    - {channel: controller.command, topic: wheel_command, rate_hz: 50}
+    - {channel: controller.status, topic: tracking, rate_hz: 10}          # omniflow profile
+    - {channel: remote.command, topic: accepted_commands, reliability: reliable, depth: 16}
