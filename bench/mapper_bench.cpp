@@ -130,6 +130,11 @@ int main(int argc, char** argv) {
                  {0.85, 1.5, 3.0, 5.0});
     sweep_double("miss_log_odds", &mapping::MapperSettings::miss_log_odds, {-0.05, -0.1, -0.4});
     sweep_double("resolution_m", &mapping::MapperSettings::resolution_m, {0.05, 0.2});
+    for (std::uint32_t keyframes : {2U, 3U, 5U}) {
+      Case c{fmt::format("blocked_min_keyframes {}", keyframes), base};
+      c.settings.blocked_min_keyframes = keyframes;
+      cases.push_back(c);
+    }
     for (int t1 : {0, 2, 5, 10, 20}) {
       Case c{fmt::format("paper rule, T1 = {}", t1), base};
       c.settings.rule = mapping::MapRule::kPaperCount;

@@ -70,10 +70,12 @@ nodes:
       resolution_m: 0.1
       max_height_m: {file: ../config/robot.yaml, key: body.height_m}
       # The building's footprint: the goals must lie inside the grid for the planner.
-      min_x_m: 0
-      min_z_m: 0
-      max_x_m: 30
-      max_z_m: 20
+      min_x_m: {file: ../config/buildings/warehouse.yaml, key: footprint.min_x_m}
+      min_z_m: {file: ../config/buildings/warehouse.yaml, key: footprint.min_z_m}
+      max_x_m: {file: ../config/buildings/warehouse.yaml, key: footprint.max_x_m}
+      max_z_m: {file: ../config/buildings/warehouse.yaml, key: footprint.max_z_m}
+      # blocked_min_keyframes stays at 1, its default: at 2, with the planner's footprint_*, seeds
+      # 21-30 all completed but seed 9 did not (plugins/grid_mapper/README.md, "Two rules tried").
       # Beyond the paper: each keyframe's obstacle points matched against the map of the
       # keyframes 10 or more older (4 m of travel), and VO's position pulled back onto it
       # (plugins/grid_mapper/README.md, "Matching keyframes to the map"). Seeds 1-10: 8 of 10

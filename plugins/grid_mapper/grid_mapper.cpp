@@ -50,6 +50,10 @@ constexpr omniflow::ParamDecl kParams[] = {
      "A cell whose evidence reaches this is blocked (evidence rule)"},
     {"free_log_odds", ParamType::kDouble, "", "-0.6", -1000, 1000, nullptr,
      "A cell whose evidence is at most this is free; between the two, unknown (evidence rule)"},
+    {"blocked_min_keyframes", ParamType::kInt, "", "1", 1, 1e6, nullptr,
+     "Beyond the paper: a cell whose evidence says blocked stays unknown until this many "
+     "keyframes have put points in it (one keyframe's wrong depths land as specks; a surface is "
+     "seen again from the next); evidence rule"},
     {"window_keyframes", ParamType::kInt, "", "0", 0, 1e9, nullptr,
      "grid holds only the newest this many keyframes (by index): VO drifts, and what it mapped "
      "long ago no longer lines up with the current pose; 0 keeps all"},
@@ -111,6 +115,7 @@ class GridMapperNode final : public omniflow::Node {
     s.miss_log_odds = p.get_double("miss_log_odds");
     s.blocked_log_odds = p.get_double("blocked_log_odds");
     s.free_log_odds = p.get_double("free_log_odds");
+    s.blocked_min_keyframes = static_cast<std::uint32_t>(p.get_int("blocked_min_keyframes"));
     s.growth_margin_m = p.get_double("growth_margin_m");
     s.window_keyframes = static_cast<std::uint32_t>(p.get_int("window_keyframes"));
     s.initial_min_x_m = p.get_double("min_x_m");

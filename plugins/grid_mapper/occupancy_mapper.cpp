@@ -38,6 +38,7 @@ OccupancyMapper::OccupancyMapper(const MapperSettings& settings) : settings_(set
   require(settings.free_log_odds < settings.blocked_log_odds,
           "free_log_odds must be below blocked_log_odds");
   require(settings.growth_margin_m >= 0.0, "growth_margin_m must not be negative");
+  require(settings.blocked_min_keyframes >= 1, "blocked_min_keyframes must be at least 1");
   if (settings.initial_max_x_m > settings.initial_min_x_m &&
       settings.initial_max_z_m > settings.initial_min_z_m) {
     const CellIndex low = cell_of(settings.initial_min_x_m, settings.initial_min_z_m);
@@ -95,6 +96,7 @@ void OccupancyMapper::cover(CellIndex low, CellIndex high) {
   const std::int64_t new_height = static_cast<std::int64_t>(new_high.v) - new_low.v + 1;
   std::vector<std::uint32_t> hits(static_cast<std::size_t>(new_width * new_height), 0);
   std::vector<std::uint32_t> misses(hits.size(), 0);
+  std::vector<std::uint32_t> hit_keyframes(hits.size(), 0);
   for (std::int32_t v = 0; v < height_; ++v) {
     for (std::int32_t h = 0; h < width_; ++h) {
       const std::size_t from = static_cast<std::size_t>(v) * width_ + h;
@@ -102,10 +104,12 @@ void OccupancyMapper::cover(CellIndex low, CellIndex high) {
                              (h + origin_.h - new_low.h);
       hits[to] = hits_[from];
       misses[to] = misses_[from];
+      hit_keyframes[to] = hit_keyframes_[from];
     }
   }
   hits_ = std::move(hits);
   misses_ = std::move(misses);
+  hit_keyframes_ = std::move(hit_keyframes);
   origin_ = new_low;
   width_ = static_cast<std::int32_t>(new_width);
   height_ = static_cast<std::int32_t>(new_height);
@@ -200,9 +204,11 @@ void OccupancyMapper::apply(const std::vector<CellEvidence>& evidence, int sign)
     if (sign > 0) {
       hits_[index] += e.hits;
       misses_[index] += e.misses;
+      hit_keyframes_[index] += e.hits > 0 ? 1 : 0;
     } else {
       hits_[index] -= e.hits;
       misses_[index] -= e.misses;
+      hit_keyframes_[index] -= e.hits > 0 ? 1 : 0;
     }
   }
 }
@@ -244,13 +250,17 @@ std::size_t OccupancyMapper::integrate(std::uint32_t keyframe_id, const Point3& 
   return hit_count;
 }
 
-std::uint8_t OccupancyMapper::classify_totals(std::uint32_t hits, std::uint32_t misses) const {
+std::uint8_t OccupancyMapper::classify_totals(std::uint32_t hits, std::uint32_t misses,
+                                              std::uint32_t hit_keyframes) const {
   if (settings_.rule == MapRule::kPaperCount) {
     return hits > static_cast<std::uint32_t>(settings_.blocked_count) ? OccupancyGrid::kBlocked
                                                                       : OccupancyGrid::kFree;
   }
   const double log_odds = hits * settings_.hit_log_odds + misses * settings_.miss_log_odds;
-  if (log_odds >= settings_.blocked_log_odds) return OccupancyGrid::kBlocked;
+  if (log_odds >= settings_.blocked_log_odds) {
+    return hit_keyframes >= settings_.blocked_min_keyframes ? OccupancyGrid::kBlocked
+                                                            : OccupancyGrid::kUnknown;
+  }
   if (log_odds <= settings_.free_log_odds) return OccupancyGrid::kFree;
   return OccupancyGrid::kUnknown;
 }
@@ -259,12 +269,12 @@ CellEvidence OccupancyMapper::evidence(CellIndex cell) const {
   const std::int32_t h = cell.h - origin_.h, v = cell.v - origin_.v;
   if (h < 0 || v < 0 || h >= width_ || v >= height_) return {cell, 0, 0};
   const std::size_t index = static_cast<std::size_t>(v) * width_ + h;
-  return {cell, hits_[index], misses_[index]};
+  return {cell, hits_[index], misses_[index], hit_keyframes_[index]};
 }
 
 std::uint8_t OccupancyMapper::classify(CellIndex cell) const {
   const CellEvidence e = evidence(cell);
-  return classify_totals(e.hits, e.misses);
+  return classify_totals(e.hits, e.misses, e.hit_keyframes);
 }
 
 void OccupancyMapper::fill(OccupancyGrid& grid) const {
@@ -275,7 +285,7 @@ void OccupancyMapper::fill(OccupancyGrid& grid) const {
   grid.origin_z_m = origin_.v * settings_.resolution_m;
   grid.cells.resize(hits_.size());
   for (std::size_t i = 0; i < hits_.size(); ++i)
-    grid.cells[i] = classify_totals(hits_[i], misses_[i]);
+    grid.cells[i] = classify_totals(hits_[i], misses_[i], hit_keyframes_[i]);
 }
 
 }  // namespace omniflow::grid_mapping

@@ -41,7 +41,11 @@ struct MapperSettings final {
   double miss_log_odds = -0.2;    ///< Evidence of one ray through a cell.
   double blocked_log_odds = 2.0;  ///< Evidence at or above this: blocked.
   double free_log_odds = -0.6;    ///< Evidence at or below this: free.
-  double growth_margin_m = 2.0;   ///< The grid grows by at least this much when it must.
+  /// Beyond the evidence: a cell is blocked only once this many keyframes put points in it
+  /// (until then it is unknown). One keyframe's depths that converged wrong land as specks of a
+  /// few points each; a surface is seen again from the next keyframes.
+  std::uint32_t blocked_min_keyframes = 1;
+  double growth_margin_m = 2.0;  ///< The grid grows by at least this much when it must.
   /// Only the newest this many keyframes (by index) count; 0: all of them. VO drifts, so
   /// what it mapped long ago is in a frame the current pose has left.
   std::uint32_t window_keyframes = 0;
@@ -73,6 +77,8 @@ struct CellIndex final {
 struct CellEvidence final {
   CellIndex cell;
   std::uint32_t hits = 0, misses = 0;
+  /// In a cell's totals: how many keyframes put hits in it (one keyframe's entry: unused).
+  std::uint32_t hit_keyframes = 0;
 };
 
 /// Points P_world (eq. 4, world frame of messages.hpp: floor at y = 0, y down, metres) in,
@@ -108,7 +114,8 @@ class OccupancyMapper final {
   CellIndex cell_of(double x_m, double z_m) const;
 
  private:
-  std::uint8_t classify_totals(std::uint32_t hits, std::uint32_t misses) const;
+  std::uint8_t classify_totals(std::uint32_t hits, std::uint32_t misses,
+                               std::uint32_t hit_keyframes) const;
   void apply(const std::vector<CellEvidence>& evidence, int sign);
   void cover(CellIndex low, CellIndex high);
   void check_size(CellIndex low, CellIndex high) const;
@@ -119,7 +126,7 @@ class OccupancyMapper final {
   MapperSettings settings_;
   CellIndex origin_;
   std::int32_t width_ = 0, height_ = 0;
-  std::vector<std::uint32_t> hits_, misses_;
+  std::vector<std::uint32_t> hits_, misses_, hit_keyframes_;
   std::map<std::uint32_t, std::vector<CellEvidence>> contributions_;
   std::size_t points_integrated_ = 0;
   std::size_t forgotten_ = 0;

@@ -364,3 +364,39 @@ TEST_CASE("A window of keyframes forgets the oldest exactly") {
   CHECK(windowed.evidence({20, 0}).hits == 0);
   CHECK(windowed.keyframes() == 2);
 }
+
+TEST_CASE("blocked_min_keyframes keeps one keyframe's speck unknown until another sees it") {
+  MapperSettings s;
+  s.blocked_min_keyframes = 2;
+  OccupancyMapper mapper(s);
+  const Point3 viewpoint = at(0.05, 0.05, 0.3);
+  // Four points of one keyframe in cell (10, 0): 4 x 0.85 is past blocked_log_odds 2.0.
+  const std::vector<Point3> speck(4, at(1.05, 0.05, 0.2));
+  mapper.integrate(0, viewpoint, speck);
+  CHECK(mapper.evidence({10, 0}).hit_keyframes == 1);
+  CHECK(mapper.classify({10, 0}) == OccupancyGrid::kUnknown);
+  // The same keyframe sent again is still one keyframe.
+  mapper.integrate(0, viewpoint, speck);
+  CHECK(mapper.classify({10, 0}) == OccupancyGrid::kUnknown);
+  // A second keyframe's one point there: two keyframes, and the evidence is past the threshold.
+  mapper.integrate(1, at(0.05, 0.15, 0.3), std::vector<Point3>{at(1.05, 0.05, 0.2)});
+  CHECK(mapper.evidence({10, 0}).hit_keyframes == 2);
+  CHECK(mapper.classify({10, 0}) == OccupancyGrid::kBlocked);
+  // Its pose refined away from the cell: one keyframe again.
+  mapper.integrate(1, at(0.05, 0.15, 0.3), std::vector<Point3>{at(1.05, 0.25, 0.2)});
+  CHECK(mapper.evidence({10, 0}).hit_keyframes == 1);
+  CHECK(mapper.classify({10, 0}) == OccupancyGrid::kUnknown);
+  // Weak evidence from two keyframes is not blocked: the count gates, it does not decide.
+  OccupancyMapper weak(s);
+  weak.integrate(0, viewpoint, std::vector<Point3>{at(1.05, 0.05, 0.2)});
+  weak.integrate(1, viewpoint, std::vector<Point3>{at(1.05, 0.05, 0.2)});
+  CHECK(weak.classify({10, 0}) == OccupancyGrid::kUnknown);  // 1.7 < 2.0
+  // The grid that fill() gives agrees with classify(), and growing keeps the counts.
+  mapper.integrate(2, viewpoint, std::vector<Point3>{at(1.05, 0.05, 0.2), at(-3.05, 0.05, 0.2)});
+  CHECK(mapper.evidence({10, 0}).hit_keyframes == 2);
+  OccupancyGrid grid;
+  mapper.fill(grid);
+  CHECK(cell_in(grid, {10, 0}) == OccupancyGrid::kBlocked);
+  s.blocked_min_keyframes = 0;
+  CHECK_THROWS_AS(OccupancyMapper(s), std::invalid_argument);
+}

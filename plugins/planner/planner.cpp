@@ -3,6 +3,7 @@
 #include <cmath>
 #include <memory>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include <fmt/format.h>
@@ -39,6 +40,17 @@ constexpr omniflow::ParamDecl kParams[] = {
      "A start in an obstacle of the map (a built map's false obstacle, or an estimate that "
      "drifted into a wall) first goes straight to the nearest plannable cell within this "
      "distance; 0: such a start is refused"},
+    {"footprint_min_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
+     "The building's footprint, world frame: a cell whose centre lies outside [footprint_min_x_m, "
+     "footprint_max_x_m] x [footprint_min_z_m, footprint_max_z_m] is blocked for the search, so "
+     "that no path leaves the building through a gap in a wall that a map being built has not "
+     "closed yet; all four 0: none (any other empty footprint is refused)"},
+    {"footprint_min_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
+     "The footprint (see footprint_min_x_m)"},
+    {"footprint_max_x_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
+     "The footprint (see footprint_min_x_m)"},
+    {"footprint_max_z_m", ParamType::kDouble, "m", "0", -1e6, 1e6, nullptr,
+     "The footprint (see footprint_min_x_m)"},
     {"unknown_near_blocked_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "When unknown cells count as free: those within this distance of a blocked cell count as "
      "blocked (an obstacle seen from one side goes on behind its face)"},
@@ -141,6 +153,18 @@ class Planner final : public omniflow::Node {
       return omniflow::Status::error(
           "replan_blocked_path needs the planner to run at a rate (rate_hz), not on a trigger: it "
           "looks at each new map between goals");
+    }
+    footprint_min_x_m_ = p.get_double("footprint_min_x_m");
+    footprint_min_z_m_ = p.get_double("footprint_min_z_m");
+    footprint_max_x_m_ = p.get_double("footprint_max_x_m");
+    footprint_max_z_m_ = p.get_double("footprint_max_z_m");
+    const bool footprint_given = footprint_min_x_m_ != 0.0 || footprint_min_z_m_ != 0.0 ||
+                                 footprint_max_x_m_ != 0.0 || footprint_max_z_m_ != 0.0;
+    if (footprint_given && !has_footprint()) {
+      return omniflow::Status::error(fmt::format(
+          "footprint [{}, {}] x [{}, {}] m is empty: each footprint_max_* must exceed its "
+          "footprint_min_* (or leave all four at 0 for no footprint)",
+          footprint_min_x_m_, footprint_max_x_m_, footprint_min_z_m_, footprint_max_z_m_));
     }
     goal_tolerance_m_ = p.get_double("goal_tolerance_m");
     goal_approach_m_ = p.get_double("goal_approach_m");
@@ -562,11 +586,33 @@ class Planner final : public omniflow::Node {
     }
   }
 
+  bool has_footprint() const {
+    return footprint_max_x_m_ > footprint_min_x_m_ && footprint_max_z_m_ > footprint_min_z_m_;
+  }
+
+  /// The map's values with the cells outside the footprint blocked (the map's own otherwise).
+  std::span<const std::uint8_t> within_footprint(const omniflow::OccupancyGrid& map) {
+    if (!has_footprint()) return map.cells;
+    bounded_values_.assign(map.cells.begin(), map.cells.end());
+    for (std::uint32_t row = 0; row < map.height_cells; ++row) {
+      const double z = map.origin_z_m + (row + 0.5) * map.resolution_m;
+      const bool row_outside = z < footprint_min_z_m_ || z > footprint_max_z_m_;
+      for (std::uint32_t column = 0; column < map.width_cells; ++column) {
+        const double x = map.origin_x_m + (column + 0.5) * map.resolution_m;
+        if (row_outside || x < footprint_min_x_m_ || x > footprint_max_x_m_)
+          bounded_values_[static_cast<std::size_t>(row) * map.width_cells + column] =
+              planning::PlanningMap::kBlocked;
+      }
+    }
+    return bounded_values_;
+  }
+
   /// Brings the planning map to `map`; returns how many searched cells changed (all of them
   /// for a map of a new size or resolution).
   std::size_t apply(const omniflow::OccupancyGrid& map) {
     const auto width = static_cast<int>(map.width_cells);
     const auto height = static_cast<int>(map.height_cells);
+    const std::span<const std::uint8_t> values = within_footprint(map);
     // Radii are counted in cells, so a new resolution or size starts a new map.
     if (!map_ || map_->width() != width || map_->height() != height ||
         map.resolution_m != resolution_m_) {
@@ -578,10 +624,10 @@ class Planner final : public omniflow::Node {
                                   unknown_near_blocked_min_cells_, clearance_m_ / map.resolution_m,
                                   static_cast<float>(clearance_cost_)});
       resolution_m_ = map.resolution_m;
-      map_->update(map.cells);
+      map_->update(values);
       return map_->searched().cell_count();
     }
-    return map_->update(map.cells);
+    return map_->update(values);
   }
 
   Algorithm algorithm_ = Algorithm::kAstar;
@@ -592,6 +638,9 @@ class Planner final : public omniflow::Node {
   bool unknown_is_blocked_ = true;
   double unknown_near_blocked_m_ = 0.0;
   std::uint32_t unknown_near_blocked_min_cells_ = 1;
+  double footprint_min_x_m_ = 0.0, footprint_min_z_m_ = 0.0;
+  double footprint_max_x_m_ = 0.0, footprint_max_z_m_ = 0.0;
+  std::vector<std::uint8_t> bounded_values_;  ///< The last map's values, footprint applied.
   double goal_tolerance_m_ = 0.0;
   double goal_approach_m_ = 0.0;
   /// The last path sent leads toward a goal in an obstacle (goal_approach_m): a map that frees

@@ -552,3 +552,32 @@ TEST_CASE("replan_blocked_path waits replan_min_interval_s after the path it sen
   CHECK(waited[1].header.stamp_ns >= 250'000'000);
   CHECK(paths(", replan_min_interval_s: 1.0").size() == 1);
 }
+
+TEST_CASE("the footprint blocks every cell whose centre lies outside it") {
+  auto plan = [](const std::string& footprint) {
+    const auto outcome = omniflow::testing::run_graph(
+        with_rows(graph("x_m: 0.05, z_m: 0.05", "x_m: 0.95, z_m: 0.05", footprint)));
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").back();
+  };
+  // The wall's gap is row 4, centre z = 0.45: a footprint to z = 0.45 keeps it, to 0.44 not.
+  const omniflow::Path kept = plan(
+      "footprint_min_x_m: 0, footprint_min_z_m: 0, footprint_max_x_m: 1, footprint_max_z_m: "
+      "0.45");
+  CHECK(kept.status == omniflow::PathStatus::kValid);
+  CHECK(plan("footprint_min_x_m: 0, footprint_min_z_m: 0, footprint_max_x_m: 1, "
+             "footprint_max_z_m: 0.44")
+            .status == omniflow::PathStatus::kNoPath);
+  // A start outside it is in an obstacle; no footprint (all four 0) is the map alone.
+  CHECK(plan("footprint_min_x_m: 0.1, footprint_min_z_m: 0, footprint_max_x_m: 1, "
+             "footprint_max_z_m: 1")
+            .status == omniflow::PathStatus::kStartBlocked);
+  const omniflow::Path unbounded = plan("");
+  CHECK(unbounded.status == omniflow::PathStatus::kValid);
+  CHECK(unbounded.length_m == Approx(kept.length_m));
+  // A footprint given on one axis only is empty on the other: refused, not ignored.
+  const auto outcome = omniflow::testing::run_graph(
+      with_rows(graph("x_m: 0.05, z_m: 0.05", "x_m: 0.95, z_m: 0.05", "footprint_max_x_m: 1")));
+  CHECK(outcome.error.find("footprint") != std::string::npos);
+  CHECK(outcome.error.find("empty") != std::string::npos);
+}
