@@ -110,6 +110,9 @@ nodes:
       unknown_near_blocked_min_cells: 3
       goal_tolerance_m: 0.5
       goal_approach_m: 5.0
+      # Single false obstacles that seal the map (seeds 27 and 29 near the dock): the path leads
+      # up to them, and the camera looks again (planner README, "Looking past specks").
+      look_past_specks_max_cells: 1
       start_tolerance_m: 1.0    # an estimate in a mapped obstacle (after a bump) plans its way out
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
 

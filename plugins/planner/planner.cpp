@@ -36,6 +36,13 @@ constexpr omniflow::ParamDecl kParams[] = {
      "than the start by more than goal_tolerance_m (and a cell's diagonal), with status "
      "approach. On a map being built a closer look may clear a false obstacle; with "
      "replan_blocked_path the goal is planned again as soon as a new map frees it. 0: refused"},
+    {"look_past_specks_max_cells", ParamType::kInt, "", "0", 0, 1e6, nullptr,
+     "When the goal is not reachable (and goal_approach_m finds no nearer cell), the map is "
+     "searched once more with every obstacle of at most this many cells (8-connected, before "
+     "inflation) left out. If the goal is reachable that way, the map is sealed by specks (on a "
+     "built map, depths that converged wrong): the path leads along that search up to "
+     "inflation_radius_m short of where it first enters a cell the whole map blocks, with status "
+     "approach, so that the camera looks at the speck again from there. 0: off"},
     {"start_tolerance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "A start in an obstacle of the map (a built map's false obstacle, or an estimate that "
      "drifted into a wall) first goes straight to the nearest plannable cell within this "
@@ -69,7 +76,8 @@ constexpr omniflow::ParamDecl kParams[] = {
      "Plan again, to the same goal, when a new map puts a waypoint still ahead of the "
      "controller (tracking.waypoint_index on) in a cell this planner counts as blocked "
      "(inflation and unknown_near_blocked included), beyond inflation_radius_m of the robot; only "
-     "a path found is sent. Needs rate_hz (it plans on a new goal then, not at every release) and "
+     "a path found (or a look past specks) is sent. Needs rate_hz (it plans on a new goal then, "
+     "not at every release) and "
      "the controller's status on tracking"},
     {"replan_min_interval_s", ParamType::kDouble, "s", "0.0", 0.0, 3600.0, nullptr,
      "replan_blocked_path waits this long after a path it sent before it sends another for "
@@ -95,7 +103,8 @@ constexpr omniflow::PortDecl kPorts[] = {
     {"path", PortDirection::kOutput, omniflow::Path::kTypeName, false,
      "Cell centres from the robot's cell to the goal's, world frame, with length_m; status: valid, "
      "no path, start blocked, goal blocked, out of map, no map or no pose (then no waypoints), or "
-     "approach (toward a blocked goal: goal_approach_m); "
+     "approach (toward a blocked goal: goal_approach_m, or up to specks that seal the map: "
+     "look_past_specks_max_cells); "
      "header.sequence_number: the answered goal's"},
 };
 
@@ -169,6 +178,8 @@ class Planner final : public omniflow::Node {
     goal_tolerance_m_ = p.get_double("goal_tolerance_m");
     goal_approach_m_ = p.get_double("goal_approach_m");
     start_tolerance_m_ = p.get_double("start_tolerance_m");
+    look_past_specks_max_cells_ =
+        static_cast<std::uint32_t>(p.get_int("look_past_specks_max_cells"));
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
     goal_in_ = context.input<omniflow::PlanarPose>("goal");
@@ -178,11 +189,11 @@ class Planner final : public omniflow::Node {
   }
 
   omniflow::Status stop() override {
-    if (replan_blocked_path_ || goal_approach_m_ > 0.0) {
+    if (replan_blocked_path_ || goal_approach_m_ > 0.0 || look_past_specks_max_cells_ > 0) {
       fmt::print(
           "planner: {} plan(s) for goals, {} more because a new map blocked the path ahead; {} "
-          "of them toward a blocked goal\n",
-          goal_plans_, blocked_path_plans_, approach_plans_);
+          "of them toward a blocked goal, {} up to specks that sealed the map\n",
+          goal_plans_, blocked_path_plans_, approach_plans_, speck_plans_);
     }
     return omniflow::Status::ok();
   }
@@ -277,6 +288,16 @@ class Planner final : public omniflow::Node {
         }
       }
     }
+    if (result.status == planning::PlanStatus::kNoPath && !approach &&
+        look_past_specks_max_cells_ > 0) {
+      planning::PlanResult toward = look_past_specks(*grid, start, target);
+      if (toward.status == planning::PlanStatus::kFound) {
+        result = std::move(toward);
+        approach = true;
+        path.status = omniflow::PathStatus::kApproach;
+        ++speck_plans_;
+      }
+    }
     if (!blocked_path_replan) last_path_valid_ = result.status == planning::PlanStatus::kFound;
     // Once a new map has freed the goal, one plan is tried; if it finds no path, the robot
     // goes on with its approach and the mission asks again at its end.
@@ -331,11 +352,103 @@ class Planner final : public omniflow::Node {
   enum class Algorithm { kAstar, kJps, kDijkstra };
 
   planning::PlanResult search_path(planning::Cell start, planning::Cell target, bool use_table) {
-    planning::GridSearch& search = map_->search();
+    return search_on(map_->search(), start, target, use_table);
+  }
+
+  planning::PlanResult search_on(planning::GridSearch& search, planning::Cell start,
+                                 planning::Cell target, bool use_table) const {
     return algorithm_ == Algorithm::kJps ? (use_table ? search.jump_point_search_plus(start, target)
                                                       : search.jump_point_search(start, target))
            : algorithm_ == Algorithm::kDijkstra ? search.dijkstra(start, target, connectivity_)
                                                 : search.astar(start, target, connectivity_);
+  }
+
+  /// look_past_specks_max_cells: the search on the map without its specks (the obstacles of at
+  /// most that many cells), cut where it comes within inflation_radius_m of a cell the whole map
+  /// blocks, so that every cell sent is free on the map the robot plans on. Not found when the
+  /// map has no such speck, the goal is unreachable without them too, or the cut leaves less
+  /// than a step.
+  planning::PlanResult look_past_specks(const omniflow::OccupancyGrid& grid, planning::Cell start,
+                                        planning::Cell target) {
+    planning::PlanResult none;
+    none.status = planning::PlanStatus::kNoPath;
+    const std::span<const std::uint8_t> values = within_footprint(grid);
+    const auto width = static_cast<int>(grid.width_cells);
+    const auto height = static_cast<int>(grid.height_cells);
+    speck_values_.assign(values.begin(), values.end());
+    if (remove_specks(width, height) == 0) return none;
+    if (!speck_map_ || speck_map_->width() != width || speck_map_->height() != height ||
+        speck_resolution_m_ != grid.resolution_m) {
+      speck_map_.reset();
+      speck_map_ = std::make_unique<planning::PlanningMap>(width, height, rules(grid));
+      speck_resolution_m_ = grid.resolution_m;
+    }
+    speck_map_->update(speck_values_);
+    planning::PlanResult found = search_on(speck_map_->search(), start, target, false);
+    if (found.status != planning::PlanStatus::kFound) return none;
+    const planning::Grid& searched = map_->searched();
+    // One past the last cell the whole map lets the search reach along this path: the cell free,
+    // and a diagonal step into it with both cells beside it free (no corner cutting there either).
+    const auto step_free = [&](planning::Cell from, planning::Cell to) {
+      return searched.free(to) &&
+             (from.x == to.x || from.y == to.y ||
+              (searched.free({to.x, from.y}) && searched.free({from.x, to.y})));
+    };
+    std::size_t end = 1;
+    while (end < found.cells.size() && step_free(found.cells[end - 1], found.cells[end]))
+      ++end;
+    // Back along the path by the inflation radius: the robot stops where the speck is in sight
+    // ahead, not at the edge of its inflation.
+    const double back_cells = inflation_radius_m_ / grid.resolution_m;
+    double backed = 0.0;
+    while (end > 1 && backed < back_cells) {
+      const planning::Cell a = found.cells[end - 1], b = found.cells[end - 2];
+      backed += std::hypot(a.x - b.x, a.y - b.y);
+      --end;
+    }
+    if (end < 2) return none;
+    found.cells.resize(end);
+    found.length = 0.0;
+    for (std::size_t k = 1; k < end; ++k)
+      found.length += std::hypot(found.cells[k].x - found.cells[k - 1].x,
+                                 found.cells[k].y - found.cells[k - 1].y);
+    return found;
+  }
+
+  /// Sets the obstacles of speck_values_ (blocked, not unknown) that form 8-connected components
+  /// of at most look_past_specks_max_cells cells to free; returns how many cells it freed.
+  std::size_t remove_specks(int width, int height) {
+    const auto obstacle = [&](std::size_t i) {
+      return speck_values_[i] >= planning::PlanningMap::kBlocked &&
+             speck_values_[i] != planning::PlanningMap::kUnknown;
+    };
+    speck_seen_.assign(speck_values_.size(), 0);
+    std::size_t freed = 0;
+    for (std::size_t seed = 0; seed < speck_values_.size(); ++seed) {
+      if (speck_seen_[seed] != 0 || !obstacle(seed)) continue;
+      speck_component_.clear();
+      speck_component_.push_back(static_cast<std::uint32_t>(seed));
+      speck_seen_[seed] = 1;
+      for (std::size_t head = 0; head < speck_component_.size(); ++head) {
+        const int x = static_cast<int>(speck_component_[head] % width);
+        const int y = static_cast<int>(speck_component_[head] / width);
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = x + dx, ny = y + dy;
+            if (nx < 0 || ny < 0 || nx >= width || ny >= height) continue;
+            const std::size_t n = static_cast<std::size_t>(ny) * width + nx;
+            if (speck_seen_[n] != 0 || !obstacle(n)) continue;
+            speck_seen_[n] = 1;
+            speck_component_.push_back(static_cast<std::uint32_t>(n));
+          }
+        }
+      }
+      if (speck_component_.size() > look_past_specks_max_cells_) continue;
+      for (const std::uint32_t i : speck_component_)
+        speck_values_[i] = 0;
+      freed += speck_component_.size();
+    }
+    return freed;
   }
 
   /// The cell reachable from `start` (breadth-first over the searched grid's free cells, with the
@@ -607,6 +720,16 @@ class Planner final : public omniflow::Node {
     return bounded_values_;
   }
 
+  /// The rules of the searched grid, with radii in `map`'s cells.
+  planning::PlanningRules rules(const omniflow::OccupancyGrid& map) const {
+    return planning::PlanningRules{unknown_is_blocked_,
+                                   unknown_near_blocked_m_ / map.resolution_m,
+                                   inflation_radius_m_ / map.resolution_m,
+                                   unknown_near_blocked_min_cells_,
+                                   clearance_m_ / map.resolution_m,
+                                   static_cast<float>(clearance_cost_)};
+  }
+
   /// Brings the planning map to `map`; returns how many searched cells changed (all of them
   /// for a map of a new size or resolution).
   std::size_t apply(const omniflow::OccupancyGrid& map) {
@@ -617,12 +740,7 @@ class Planner final : public omniflow::Node {
     if (!map_ || map_->width() != width || map_->height() != height ||
         map.resolution_m != resolution_m_) {
       map_.reset();
-      map_ = std::make_unique<planning::PlanningMap>(
-          width, height,
-          planning::PlanningRules{unknown_is_blocked_, unknown_near_blocked_m_ / map.resolution_m,
-                                  inflation_radius_m_ / map.resolution_m,
-                                  unknown_near_blocked_min_cells_, clearance_m_ / map.resolution_m,
-                                  static_cast<float>(clearance_cost_)});
+      map_ = std::make_unique<planning::PlanningMap>(width, height, rules(map));
       resolution_m_ = map.resolution_m;
       map_->update(values);
       return map_->searched().cell_count();
@@ -648,6 +766,14 @@ class Planner final : public omniflow::Node {
   bool approach_for_blocked_goal_ = false;
   std::vector<std::uint8_t> reached_;  ///< nearest_reachable's visited cells.
   double start_tolerance_m_ = 0.0;
+  std::uint32_t look_past_specks_max_cells_ = 0;
+  /// look_past_specks(): the map's values without its specks, planned on in a map of its own
+  /// (the search's tables belong to the map they were built on).
+  std::vector<std::uint8_t> speck_values_, speck_seen_;
+  std::vector<std::uint32_t> speck_component_;
+  std::unique_ptr<planning::PlanningMap> speck_map_;
+  double speck_resolution_m_ = 0.0;
+  std::uint64_t speck_plans_ = 0;
   bool replan_blocked_path_ = false;
   double replan_lookahead_m_ = 0.0;
   bool simplify_path_ = false;

@@ -581,3 +581,82 @@ TEST_CASE("the footprint blocks every cell whose centre lies outside it") {
   CHECK(outcome.error.find("footprint") != std::string::npos);
   CHECK(outcome.error.find("empty") != std::string::npos);
 }
+
+TEST_CASE("look_past_specks_max_cells leads up to a speck that seals the map and no further") {
+  // 20 x 8 cells of 0.1 m: a wall in column 10, rows 0-3 (4 cells), and one speck in its gap at
+  // (10, 6). Inflated by a cell, column 10 is blocked in every row: the map is sealed.
+  const auto rows = [](bool second_speck_cell) {
+    std::string r;
+    for (int row = 0; row < 8; ++row) {
+      std::string line(20, '.');
+      if (row <= 3 || row == 6 || (second_speck_cell && row == 7)) line[10] = '#';
+      r += (row > 0 ? "/" : "") + line;
+    }
+    return r;
+  };
+  auto plan = [&](const std::string& start, const std::string& extra, bool two_cells = false,
+                  const std::string& goal = "x_m: 1.75, z_m: 0.15") {
+    std::string yaml = graph(start, goal, "inflation_radius_m: 0.1, " + extra);
+    const auto at = yaml.find("rows: \"");
+    yaml.replace(at + 7, yaml.find('"', at + 7) - at - 7, rows(two_cells));
+    const auto outcome = omniflow::testing::run_graph(yaml);
+    REQUIRE(outcome.error.empty());
+    return outcome.paths.at("planner.path").back();
+  };
+  // Free on the whole map: more than a cell (the inflation) from the wall and the speck.
+  const auto free_on_map = [](const omniflow::Waypoint& w) {
+    const int column = static_cast<int>(std::floor(w.x_m / 0.1));
+    const int row = static_cast<int>(std::floor(w.z_m / 0.1));
+    for (int r = 0; r < 8; ++r) {
+      if (r > 3 && r != 6) continue;
+      if (std::hypot(column - 10, row - r) <= 1.0 + 1e-9) return false;
+    }
+    return true;
+  };
+  const std::string start = "x_m: 0.25, z_m: 0.15";
+  CHECK(plan(start, "").status == omniflow::PathStatus::kNoPath);
+  CHECK(plan(start, "look_past_specks_max_cells: 0").status == omniflow::PathStatus::kNoPath);
+  for (const char* algorithm : {"astar", "jps", "dijkstra"}) {
+    INFO(algorithm);
+    const omniflow::Path look =
+        plan(start, std::string("look_past_specks_max_cells: 1, algorithm: ") + algorithm);
+    REQUIRE(look.status == omniflow::PathStatus::kApproach);
+    REQUIRE(look.waypoints.size() >= 2);
+    CHECK(look.waypoints.front().x_m == Approx(0.25));
+    for (std::size_t k = 0; k < look.waypoints.size(); ++k) {
+      const auto& w = look.waypoints[k];
+      CHECK(free_on_map(w));
+      if (k == 0) continue;
+      // No corner of the map's blocked cells cut on a diagonal step either.
+      const auto& before = look.waypoints[k - 1];
+      CHECK(free_on_map({w.x_m, before.z_m, 0.0}));
+      CHECK(free_on_map({before.x_m, w.z_m, 0.0}));
+    }
+    // It heads for the gap: its end is west of the wall, nearer the speck than the start, and a
+    // step (the inflation radius, backed off) short of the first cell the map blocks.
+    const auto& end = look.waypoints.back();
+    CHECK(end.x_m < 1.0);
+    CHECK(std::hypot(end.x_m - 1.05, end.z_m - 0.65) < std::hypot(0.25 - 1.05, 0.15 - 0.65));
+    CHECK(std::hypot(end.x_m - 1.05, end.z_m - 0.65) > 0.1 * std::sqrt(2.0));
+  }
+  // A speck of two cells is one only from 2 up; the range's top leaves the wall out too, and
+  // still sends nothing the map blocks.
+  CHECK(plan(start, "look_past_specks_max_cells: 1", true).status == omniflow::PathStatus::kNoPath);
+  CHECK(plan(start, "look_past_specks_max_cells: 2", true).status ==
+        omniflow::PathStatus::kApproach);
+  const omniflow::Path everything = plan(start, "look_past_specks_max_cells: 1000000");
+  REQUIRE(everything.status == omniflow::PathStatus::kApproach);
+  for (const auto& w : everything.waypoints)
+    CHECK(free_on_map(w));
+  // A robot already at the speck's inflation has nothing nearer to look from: refused.
+  CHECK(plan("x_m: 0.85, z_m: 0.55", "look_past_specks_max_cells: 1").status ==
+        omniflow::PathStatus::kNoPath);
+  // A goal the map lets the robot reach is planned as without the parameter.
+  const std::string west = "x_m: 0.55, z_m: 0.75";
+  const omniflow::Path plain = plan(start, "", false, west);
+  const omniflow::Path with = plan(start, "look_past_specks_max_cells: 1", false, west);
+  REQUIRE(plain.status == omniflow::PathStatus::kValid);
+  CHECK(with.status == omniflow::PathStatus::kValid);
+  CHECK(with.waypoints.size() == plain.waypoints.size());
+  CHECK(with.length_m == Approx(plain.length_m));
+}
