@@ -367,22 +367,16 @@ class Planner final : public omniflow::Node {
   /// most that many cells), cut where it comes within inflation_radius_m of a cell the whole map
   /// blocks, so that every cell sent is free on the map the robot plans on. Not found when the
   /// map has no such speck, the goal is unreachable without them too, or the cut leaves less
-  /// than a step.
+  /// than a step. `grid` is the map apply() was last given.
   planning::PlanResult look_past_specks(const omniflow::OccupancyGrid& grid, planning::Cell start,
                                         planning::Cell target) {
     planning::PlanResult none;
     none.status = planning::PlanStatus::kNoPath;
-    const std::span<const std::uint8_t> values = within_footprint(grid);
-    const auto width = static_cast<int>(grid.width_cells);
-    const auto height = static_cast<int>(grid.height_cells);
+    const std::span<const std::uint8_t> values = applied_values(grid);
     speck_values_.assign(values.begin(), values.end());
-    if (remove_specks(width, height) == 0) return none;
-    if (!speck_map_ || speck_map_->width() != width || speck_map_->height() != height ||
-        speck_resolution_m_ != grid.resolution_m) {
-      speck_map_.reset();
-      speck_map_ = std::make_unique<planning::PlanningMap>(width, height, rules(grid));
-      speck_resolution_m_ = grid.resolution_m;
-    }
+    if (remove_specks(static_cast<int>(grid.width_cells), static_cast<int>(grid.height_cells)) == 0)
+      return none;
+    fit_map(speck_map_, speck_resolution_m_, grid);
     speck_map_->update(speck_values_);
     planning::PlanResult found = search_on(speck_map_->search(), start, target, false);
     if (found.status != planning::PlanStatus::kFound) return none;
@@ -720,6 +714,29 @@ class Planner final : public omniflow::Node {
     return bounded_values_;
   }
 
+  /// The values apply() last brought the planning map to, for the `map` it was given: the
+  /// footprint's copy when there is a footprint, else the map's own.
+  std::span<const std::uint8_t> applied_values(const omniflow::OccupancyGrid& map) const {
+    if (!has_footprint()) return map.cells;
+    return bounded_values_;
+  }
+
+  /// Makes `planning_map` anew for `map` when there is none yet or `map` has another size or
+  /// resolution (radii are counted in cells, so either starts a new map); returns whether it
+  /// did. The old map goes first, so that two never coexist at the peak.
+  bool fit_map(std::unique_ptr<planning::PlanningMap>& planning_map, double& resolution_m,
+               const omniflow::OccupancyGrid& map) const {
+    const auto width = static_cast<int>(map.width_cells);
+    const auto height = static_cast<int>(map.height_cells);
+    if (planning_map && planning_map->width() == width && planning_map->height() == height &&
+        map.resolution_m == resolution_m)
+      return false;
+    planning_map.reset();
+    planning_map = std::make_unique<planning::PlanningMap>(width, height, rules(map));
+    resolution_m = map.resolution_m;
+    return true;
+  }
+
   /// The rules of the searched grid, with radii in `map`'s cells.
   planning::PlanningRules rules(const omniflow::OccupancyGrid& map) const {
     return planning::PlanningRules{unknown_is_blocked_,
@@ -733,15 +750,8 @@ class Planner final : public omniflow::Node {
   /// Brings the planning map to `map`; returns how many searched cells changed (all of them
   /// for a map of a new size or resolution).
   std::size_t apply(const omniflow::OccupancyGrid& map) {
-    const auto width = static_cast<int>(map.width_cells);
-    const auto height = static_cast<int>(map.height_cells);
     const std::span<const std::uint8_t> values = within_footprint(map);
-    // Radii are counted in cells, so a new resolution or size starts a new map.
-    if (!map_ || map_->width() != width || map_->height() != height ||
-        map.resolution_m != resolution_m_) {
-      map_.reset();
-      map_ = std::make_unique<planning::PlanningMap>(width, height, rules(map));
-      resolution_m_ = map.resolution_m;
+    if (fit_map(map_, resolution_m_, map)) {
       map_->update(values);
       return map_->searched().cell_count();
     }
