@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <span>
@@ -12,7 +13,8 @@
 namespace omniflow::fuzz {
 
 /// A directory of this process's own, in memory where the machine has /dev/shm, so that
-/// writing each input to a file costs no disk I/O.
+/// writing each input to a file costs no disk I/O. Removed when the fuzzer exits (libFuzzer ends
+/// a run with exit(), which runs atexit handlers; a crash leaves it in place).
 inline const std::filesystem::path& scratch_dir() {
   static const std::filesystem::path dir = [] {
     const std::filesystem::path base =
@@ -21,6 +23,12 @@ inline const std::filesystem::path& scratch_dir() {
     std::filesystem::create_directories(path);
     return path;
   }();
+  // Registered once `dir` is built, so that the handler runs before its destructor.
+  [[maybe_unused]] static const bool removed_at_exit =
+      std::atexit([] {
+        std::error_code ignored;
+        std::filesystem::remove_all(scratch_dir(), ignored);
+      }) == 0;
   return dir;
 }
 

@@ -5,8 +5,10 @@
 #include <array>
 #include <atomic>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
+#include <string_view>
 
 #include <fmt/format.h>
 
@@ -20,10 +22,35 @@ std::filesystem::path cli_path() {
   return OMNIFLOW_CLI;
 }
 
+namespace {
+/// The directory that holds every temp directory of this process, removed with everything in it
+/// when the process exits: a test binary makes hundreds of them a run, and /tmp is not ours to
+/// fill. OMNIFLOW_KEEP_TEST_FILES=1 keeps it, for a look at what a failing test wrote.
+class TempRoot final {
+ public:
+  TempRoot()
+      : path_(std::filesystem::temp_directory_path() / fmt::format("omniflow-test-{}", getpid())) {
+    std::filesystem::create_directories(path_);
+  }
+  TempRoot(const TempRoot&) = delete;
+  TempRoot& operator=(const TempRoot&) = delete;
+  ~TempRoot() {
+    const char* keep = std::getenv("OMNIFLOW_KEEP_TEST_FILES");
+    if (keep != nullptr && std::string_view(keep) == "1") return;
+    std::error_code ignored;  // A destructor at exit has no one to report to.
+    std::filesystem::remove_all(path_, ignored);
+  }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+}  // namespace
+
 std::filesystem::path make_temp_dir(const std::string& label) {
+  static const TempRoot root;
   static std::atomic<int> counter{0};
-  auto dir = std::filesystem::temp_directory_path() /
-             fmt::format("omniflow-test-{}-{}-{}", getpid(), label, counter++);
+  auto dir = root.path() / fmt::format("{}-{}", label, counter++);
   std::filesystem::create_directories(dir);
   return dir;
 }

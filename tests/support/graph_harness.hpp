@@ -18,7 +18,8 @@ namespace omniflow::testing {
 std::filesystem::path fixture_plugin_dir();
 /// The omniflow executable of this build.
 std::filesystem::path cli_path();
-/// A fresh directory under the system temp directory, unique to this process and call.
+/// A fresh directory under the system temp directory, unique to this process and call; removed
+/// when the process exits (OMNIFLOW_KEEP_TEST_FILES=1 keeps it).
 std::filesystem::path make_temp_dir(const std::string& label);
 /// Writes `yaml` to `graph.yaml` in a fresh temp directory and returns the path.
 std::filesystem::path write_graph(const std::string& yaml, const std::string& label = "graph");
