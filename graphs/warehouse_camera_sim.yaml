@@ -1,4 +1,4 @@
-# The default warehouse tour (graphs/warehouse_sim.yaml) with the robot's camera: camera_sim
+# The known-map warehouse tour (graphs/warehouse_sim.yaml) with the robot's camera: camera_sim
 # renders the warehouse of config/worlds/warehouse.yaml from the robot's true pose at 60 Hz
 # (640x480, 90 degrees, 0.3 m above the floor, level and looking ahead, as the paper mounts it).
 # Nothing reads the images here (graphs/vo_warehouse_sim.yaml tracks them with direct VO).

@@ -1,7 +1,7 @@
-# The default graph: a simulated TOMR drives through the warehouse's known map to a list of
-# goals. The planner, tracker and filter are the paper's; the simulator stands in for the robot
-# and for the camera and visual odometry (its pose sensor is labelled SIMULATED), so a tour takes
-# under a second of wall time. graphs/warehouse_vision.yaml is the whole system, no map given.
+# The known-map variant of the default graph (graphs/warehouse_vision.yaml): a simulated TOMR
+# drives through the warehouse's known map to a list of goals. The planner, tracker and filter
+# are the paper's; the simulator stands in for the robot and for the camera and visual odometry
+# (its pose sensor is labelled SIMULATED), so a tour takes under a second of wall time.
 #
 # Run:   build/bin/omniflow run graphs/warehouse_sim.yaml        (report + warehouse_sim.png)
 # Check: build/bin/omniflow check graphs/warehouse_sim.yaml

@@ -1,6 +1,7 @@
-# The default navigation graph with the drives on CAN: the controller's wheel commands go through
-# omni_drive and a drive protocol (the paper's STM32 board, or CiA 402) to drive_board_sim, whose
-# motors are robot_sim's; the encoders come back the same way and feed the Kalman filter.
+# The known-map navigation graph (graphs/warehouse_sim.yaml) with the drives on CAN: the
+# controller's wheel commands go through omni_drive and a drive protocol (the paper's STM32
+# board, or CiA 402) to drive_board_sim, whose motors are robot_sim's; the encoders come back
+# the same way and feed the Kalman filter.
 # By default the bus is the virtual one (the drive.tx / board.tx ports: recorded, replayed bit for
 # bit); `--set drive.bus=vcan0 --set board.bus=vcan0` puts it on a kernel's vcan.
 #

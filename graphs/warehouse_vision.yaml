@@ -1,5 +1,5 @@
-# The paper's whole system, simulated: the robot drives the warehouse tour with no map given
-# (graphs/warehouse_sim.yaml, the default graph, drives it on the known map).
+# The default graph (scripts/setup-and-run): the paper's whole system, simulated. The robot
+# drives the warehouse tour with no map given; graphs/warehouse_sim.yaml is the known-map variant.
 # Its camera (camera_sim, 60 Hz) feeds direct visual odometry; VO's keyframe points build the
 # occupancy grid (grid_mapper) that the planner plans on; the Kalman filter fuses VO's pose
 # (eq. 7) with the encoders; the Fig. 4 tracker drives. The true map serves only the simulator

@@ -41,7 +41,7 @@ omniflow_framework_test(test_camera_graphs)
 add_dependencies(test_camera_graphs omniflow omniflow_camera_sim omniflow_camera_sequence
   omniflow_image_statistics omniflow_map_server omniflow_mission omniflow_planner
   omniflow_omni_controller omniflow_robot_sim omniflow_kalman_filter omniflow_remote_commands)
-# The default graph end to end; it needs the navigation plugins built.
+# The known-map graph end to end; it needs the navigation plugins built.
 omniflow_framework_test(test_warehouse_sim)
 target_link_libraries(test_warehouse_sim PRIVATE omniflow::opencv_core omniflow::opencv_imgcodecs)
 target_compile_definitions(test_warehouse_sim PRIVATE

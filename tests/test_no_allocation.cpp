@@ -173,7 +173,7 @@ TEST_CASE("recording allocates nothing on the scheduler thread") {
 }
 
 TEST_CASE("publishing on DDS allocates nothing on the scheduler thread") {
-  // The default graph's dds: section (state at 50 Hz, map, plan, wheels, tracking, health) with
+  // The known-map graph's dds: section (state at 50 Hz, map, plan, wheels, tracking, health) with
   // the publisher attached as the CLI attaches it. Its threads and Cyclone's convert and write
   // off the tick's path; what is counted is the scheduler thread: decimation, the ring, the post.
   // Both ways a publisher thread waits: asleep on its semaphore, and polling.

@@ -1,7 +1,7 @@
-// The default graph end to end: the simulated TOMR reaches every goal of the warehouse tour
-// without touching a rack, tracks the plan within the 2 cm, writes its picture, and
-// repeats bit for bit at any thread count. The figures are recomputed here from the streams,
-// independently of the mission node's own report.
+// The known-map graph (graphs/warehouse_sim.yaml) end to end: the simulated TOMR reaches every goal
+// of the warehouse tour without touching a rack, tracks the plan within the 2 cm, writes
+// its picture, and repeats bit for bit at any thread count. The figures are recomputed here from
+// the streams, independently of the mission node's own report.
 #include <cmath>
 #include <limits>
 #include <numbers>
