@@ -1,6 +1,7 @@
 // The planner node: occupancy grid + current pose + goal in, path out (docs in README.md).
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <span>
@@ -43,6 +44,11 @@ constexpr omniflow::ParamDecl kParams[] = {
      "built map, depths that converged wrong): the path leads along that search up to "
      "inflation_radius_m short of where it first enters a cell the whole map blocks, with status "
      "approach, so that the camera looks at the speck again from there. 0: off"},
+    {"look_past_specks_min_detour_m", ParamType::kDouble, "m", "0.0", 0.0, 1e6, nullptr,
+     "With look_past_specks_max_cells: a goal that is reachable, but only by a way at least this "
+     "much longer than the way past the specks, is looked at in the same way (the path up to the "
+     "first speck, status approach), once for a goal in a row, so that the robot does not swing "
+     "between the speck and the way round. 0: off"},
     {"start_tolerance_m", ParamType::kDouble, "m", "0.0", 0.0, 100.0, nullptr,
      "A start in an obstacle of the map (a built map's false obstacle, or an estimate that "
      "drifted into a wall) first goes straight to the nearest plannable cell within this "
@@ -180,6 +186,12 @@ class Planner final : public omniflow::Node {
     start_tolerance_m_ = p.get_double("start_tolerance_m");
     look_past_specks_max_cells_ =
         static_cast<std::uint32_t>(p.get_int("look_past_specks_max_cells"));
+    look_past_specks_min_detour_m_ = p.get_double("look_past_specks_min_detour_m");
+    if (look_past_specks_min_detour_m_ > 0.0 && look_past_specks_max_cells_ == 0) {
+      return omniflow::Status::error(
+          "look_past_specks_min_detour_m needs look_past_specks_max_cells above 0: it says which "
+          "obstacles are specks");
+    }
     grid_in_ = context.input<omniflow::OccupancyGrid>("grid");
     pose_in_ = context.input<omniflow::PlanarPose>("pose");
     goal_in_ = context.input<omniflow::PlanarPose>("goal");
@@ -192,8 +204,9 @@ class Planner final : public omniflow::Node {
     if (replan_blocked_path_ || goal_approach_m_ > 0.0 || look_past_specks_max_cells_ > 0) {
       fmt::print(
           "planner: {} plan(s) for goals, {} more because a new map blocked the path ahead; {} "
-          "of them toward a blocked goal, {} up to specks that sealed the map\n",
-          goal_plans_, blocked_path_plans_, approach_plans_, speck_plans_);
+          "of them toward a blocked goal, {} up to specks that sealed the map, {} up to specks "
+          "that made a detour\n",
+          goal_plans_, blocked_path_plans_, approach_plans_, speck_plans_, detour_plans_);
     }
     return omniflow::Status::ok();
   }
@@ -290,12 +303,32 @@ class Planner final : public omniflow::Node {
     }
     if (result.status == planning::PlanStatus::kNoPath && !approach &&
         look_past_specks_max_cells_ > 0) {
-      planning::PlanResult toward = look_past_specks(*grid, start, target);
+      planning::PlanResult toward = look_past_specks(*grid, start, target, kNoBound);
       if (toward.status == planning::PlanStatus::kFound) {
         result = std::move(toward);
         approach = true;
         path.status = omniflow::PathStatus::kApproach;
         ++speck_plans_;
+      }
+    }
+    // A way round that is much longer than the way past a speck: the same look, once a goal. A
+    // second look at the same goal would be made from the speck itself (refused) or from
+    // somewhere along the way round, and the robot would turn back each time.
+    const bool looked_at_this_goal =
+        detour_looked_ && goal->x_m == detour_goal_x_m_ && goal->z_m == detour_goal_z_m_;
+    if (result.status == planning::PlanStatus::kFound && !approach &&
+        look_past_specks_min_detour_m_ > 0.0 && !looked_at_this_goal) {
+      planning::PlanResult toward =
+          look_past_specks(*grid, start, target,
+                           result.length - look_past_specks_min_detour_m_ / grid->resolution_m);
+      if (toward.status == planning::PlanStatus::kFound) {
+        result = std::move(toward);
+        approach = true;
+        path.status = omniflow::PathStatus::kApproach;
+        ++detour_plans_;
+        detour_looked_ = true;
+        detour_goal_x_m_ = goal->x_m;
+        detour_goal_z_m_ = goal->z_m;
       }
     }
     if (!blocked_path_replan) last_path_valid_ = result.status == planning::PlanStatus::kFound;
@@ -367,9 +400,10 @@ class Planner final : public omniflow::Node {
   /// most that many cells), cut where it comes within inflation_radius_m of a cell the whole map
   /// blocks, so that every cell sent is free on the map the robot plans on. Not found when the
   /// map has no such speck, the goal is unreachable without them too, or the cut leaves less
-  /// than a step. `grid` is the map apply() was last given.
+  /// than a step, or the path without the specks is longer than `max_length` cells, or it
+  /// crosses no cell the whole map blocks. `grid` is the map apply() was last given.
   planning::PlanResult look_past_specks(const omniflow::OccupancyGrid& grid, planning::Cell start,
-                                        planning::Cell target) {
+                                        planning::Cell target, double max_length) {
     planning::PlanResult none;
     none.status = planning::PlanStatus::kNoPath;
     const std::span<const std::uint8_t> values = applied_values(grid);
@@ -379,7 +413,7 @@ class Planner final : public omniflow::Node {
     fit_map(speck_map_, speck_resolution_m_, grid);
     speck_map_->update(speck_values_);
     planning::PlanResult found = search_on(speck_map_->search(), start, target, false);
-    if (found.status != planning::PlanStatus::kFound) return none;
+    if (found.status != planning::PlanStatus::kFound || found.length > max_length) return none;
     const planning::Grid& searched = map_->searched();
     // One past the last cell the whole map lets the search reach along this path: the cell free,
     // and a diagonal step into it with both cells beside it free (no corner cutting there either).
@@ -391,6 +425,7 @@ class Planner final : public omniflow::Node {
     std::size_t end = 1;
     while (end < found.cells.size() && step_free(found.cells[end - 1], found.cells[end]))
       ++end;
+    if (end == found.cells.size()) return none;  // no speck on the way: nothing to look at
     // Back along the path by the inflation radius: the robot stops where the speck is in sight
     // ahead, not at the edge of its inflation.
     const double back_cells = inflation_radius_m_ / grid.resolution_m;
@@ -784,6 +819,12 @@ class Planner final : public omniflow::Node {
   std::unique_ptr<planning::PlanningMap> speck_map_;
   double speck_resolution_m_ = 0.0;
   std::uint64_t speck_plans_ = 0;
+  double look_past_specks_min_detour_m_ = 0.0;
+  /// The goal a look at a detour's speck was made for (look_past_specks_min_detour_m).
+  bool detour_looked_ = false;
+  double detour_goal_x_m_ = 0.0, detour_goal_z_m_ = 0.0;
+  std::uint64_t detour_plans_ = 0;
+  static constexpr double kNoBound = std::numeric_limits<double>::infinity();
   bool replan_blocked_path_ = false;
   double replan_lookahead_m_ = 0.0;
   bool simplify_path_ = false;

@@ -660,3 +660,77 @@ TEST_CASE("look_past_specks_max_cells leads up to a speck that seals the map and
   CHECK(with.waypoints.size() == plain.waypoints.size());
   CHECK(with.length_m == Approx(plain.length_m));
 }
+
+TEST_CASE("look_past_specks_min_detour_m looks at a speck that makes a detour once a goal") {
+  // 20 x 14 cells of 0.1 m: a wall in column 10, rows 0-9, with a gap at rows 3-5 that one speck
+  // (row 4) closes once inflated by a cell. The way round, over the wall's end at row 9, is open:
+  // some 0.7 m longer than the 1.5 m through the gap.
+  std::string rows;
+  for (int row = 0; row < 14; ++row) {
+    std::string line(20, '.');
+    if (row <= 2 || row == 4 || (row >= 6 && row <= 9)) line[10] = '#';
+    rows += (row > 0 ? "/" : "") + line;
+  }
+  auto run = [&](const std::string& extra) {
+    std::string yaml = graph("x_m: 0.25, z_m: 0.45", "x_m: 1.75, z_m: 0.45",
+                             "inflation_radius_m: 0.1, look_past_specks_max_cells: 1, " + extra);
+    const auto at = yaml.find("rows: \"");
+    yaml.replace(at + 7, yaml.find('"', at + 7) - at - 7, rows);
+    return omniflow::testing::run_graph(yaml);
+  };
+  const auto free_on_map = [](const omniflow::Waypoint& w) {
+    const int column = static_cast<int>(std::floor(w.x_m / 0.1));
+    const int row = static_cast<int>(std::floor(w.z_m / 0.1));
+    for (const int r : {0, 1, 2, 4, 6, 7, 8, 9}) {
+      if (std::hypot(column - 10, row - r) <= 1.0 + 1e-9) return false;
+    }
+    return true;
+  };
+  const auto goes_round = [](const omniflow::Path& path) {
+    for (const auto& w : path.waypoints) {
+      if (w.z_m > 1.05) return true;
+    }
+    return false;
+  };
+  const auto plain = run("");
+  REQUIRE(plain.error.empty());
+  const omniflow::Path round = plain.paths.at("planner.path").front();
+  REQUIRE(round.status == omniflow::PathStatus::kValid);
+  CHECK(goes_round(round));
+  for (const char* algorithm : {"astar", "jps", "dijkstra"}) {
+    INFO(algorithm);
+    const auto looked =
+        run(std::string("look_past_specks_min_detour_m: 0.5, algorithm: ") + algorithm);
+    REQUIRE(looked.error.empty());
+    const auto& paths = looked.paths.at("planner.path");
+    REQUIRE(paths.size() >= 2);
+    // The first plan leads toward the gap, on cells the whole map leaves free...
+    const omniflow::Path& look = paths.front();
+    REQUIRE(look.status == omniflow::PathStatus::kApproach);
+    REQUIRE(look.waypoints.size() >= 2);
+    CHECK_FALSE(goes_round(look));
+    for (const auto& w : look.waypoints)
+      CHECK(free_on_map(w));
+    const auto& end = look.waypoints.back();
+    CHECK(end.x_m < 1.0);
+    CHECK(std::hypot(end.x_m - 1.05, end.z_m - 0.45) < std::hypot(0.25 - 1.05, 0.45 - 0.45));
+    // ...and the goal asked again (the source repeats it) gets the way round: one look a goal.
+    const omniflow::Path& again = paths.back();
+    CHECK(again.status == omniflow::PathStatus::kValid);
+    CHECK(again.length_m == Approx(round.length_m));
+  }
+  // A detour shorter than the parameter is taken as it is.
+  const auto short_detour = run("look_past_specks_min_detour_m: 5");
+  REQUIRE(short_detour.error.empty());
+  const omniflow::Path kept = short_detour.paths.at("planner.path").front();
+  CHECK(kept.status == omniflow::PathStatus::kValid);
+  CHECK(kept.length_m == Approx(round.length_m));
+  // Without look_past_specks_max_cells there is no speck to look at: refused at configure.
+  std::string yaml =
+      graph("x_m: 0.25, z_m: 0.45", "x_m: 1.75, z_m: 0.45", "look_past_specks_min_detour_m: 0.5");
+  const auto at = yaml.find("rows: \"");
+  yaml.replace(at + 7, yaml.find('"', at + 7) - at - 7, rows);
+  const auto refused = omniflow::testing::run_graph(yaml);
+  CHECK(refused.error.find("look_past_specks_min_detour_m needs look_past_specks_max_cells") !=
+        std::string::npos);
+}
