@@ -113,6 +113,10 @@ nodes:
       # Single false obstacles that seal the map (seeds 27 and 29 near the dock): the path leads
       # up to them, and the camera looks again (planner README, "Looking past specks").
       look_past_specks_max_cells: 1
+      # ...and one that only makes the way long (seed 24's aisle 1): a look once a goal when the
+      # way round is 5 m or more longer (planner README, "Looking past a speck that makes a
+      # detour").
+      look_past_specks_min_detour_m: 5.0
       start_tolerance_m: 1.0    # an estimate in a mapped obstacle (after a bump) plans its way out
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
 
