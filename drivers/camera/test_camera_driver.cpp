@@ -4,6 +4,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <system_error>
 #include <thread>
 
 #include <catch2/catch.hpp>
@@ -16,6 +18,7 @@
 #include "omniflow/drivers/v4l2_camera.hpp"
 
 #include <dlfcn.h>
+#include <unistd.h>
 
 namespace {
 
@@ -28,10 +31,20 @@ fs::path config(const std::string& name) {
 }
 
 std::string load_error(const std::string& yaml) {
-  const fs::path file = fs::temp_directory_path() / "omniflow-test-calibration.yaml";
-  std::ofstream(file) << yaml;
+  // One file per test process, removed however the load ends, so that nothing is left in /tmp
+  // and two runs of the suite at once do not write each other's file.
+  struct RemovedAtExit final {
+    fs::path path;
+    ~RemovedAtExit() {
+      std::error_code ignored;
+      fs::remove(path, ignored);
+    }
+  };
+  const RemovedAtExit file{fs::temp_directory_path() /
+                           ("omniflow-test-calibration-" + std::to_string(::getpid()) + ".yaml")};
+  std::ofstream(file.path) << yaml;
   try {
-    omniflow::drivers::load_camera_calibration(file);
+    omniflow::drivers::load_camera_calibration(file.path);
   } catch (const std::runtime_error& e) {
     return e.what();
   }
@@ -90,7 +103,8 @@ TEST_CASE("every shipped calibration loads, with the values of its sequence's RE
 TEST_CASE("a broken calibration names the file, the line and the cause") {
   CHECK(load_error(kGood).empty());
   CHECK_THAT(load_error(with(kGood, "image_height: 480\n", "")),
-             Catch::Contains("omniflow-test-calibration.yaml:1:1: missing key 'image_height'"));
+             Catch::Contains("omniflow-test-calibration-") &&
+                 Catch::Contains(".yaml:1:1: missing key 'image_height'"));
   CHECK_THAT(load_error(with(kGood, "cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]",
                              "cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0]")),
              Catch::Contains(":3:") && Catch::Contains("says 3x3 but has 8 numbers"));
@@ -107,7 +121,8 @@ TEST_CASE("a broken calibration names the file, the line and the cause") {
              Catch::Contains(":6:") && Catch::Contains("must be the identity"));
   CHECK_THAT(load_error(with(kGood, "image_width: 640", "image_width: 0")),
              Catch::Contains("must be in [1, 16384]"));
-  CHECK_THAT(load_error("image_width: [\n"), Catch::Contains("omniflow-test-calibration.yaml:"));
+  CHECK_THAT(load_error("image_width: [\n"),
+             Catch::Contains("omniflow-test-calibration-") && Catch::Contains(".yaml:"));
   CHECK_THROWS_WITH(omniflow::drivers::load_camera_calibration("/nonexistent/cam.yaml"),
                     Catch::Contains("/nonexistent/cam.yaml: no such camera calibration file"));
   // Text after the end of the document (where yaml-cpp's LoadAll would loop) is an error, not

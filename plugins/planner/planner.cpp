@@ -286,30 +286,27 @@ class Planner final : public omniflow::Node {
     path.status = to_path_status(result.status);
     bool approach = false;
     const bool goal_blocked = path.status == omniflow::PathStatus::kGoalBlocked;
+    // A path toward a closer look replaces the search's result; false when there is none.
+    const auto take_as_approach = [&](planning::PlanResult&& toward, std::uint64_t& plans) {
+      if (toward.status != planning::PlanStatus::kFound) return false;
+      result = std::move(toward);
+      approach = true;
+      path.status = omniflow::PathStatus::kApproach;
+      ++plans;
+      return true;
+    };
     if ((result.status == planning::PlanStatus::kGoalBlocked ||
          result.status == planning::PlanStatus::kNoPath) &&
         goal_approach_m_ > 0.0) {
       const planning::Cell goal_cell = cell_of(*grid, goal->x_m, goal->z_m);
       const planning::Cell nearer = nearest_reachable(start, goal_cell, grid->resolution_m);
       if (nearer != start) {
-        planning::PlanResult toward = search_path(start, nearer, use_table);
-        if (toward.status == planning::PlanStatus::kFound) {
-          result = std::move(toward);
-          approach = true;
-          path.status = omniflow::PathStatus::kApproach;
-          ++approach_plans_;
-        }
+        take_as_approach(search_path(start, nearer, use_table), approach_plans_);
       }
     }
     if (result.status == planning::PlanStatus::kNoPath && !approach &&
         look_past_specks_max_cells_ > 0) {
-      planning::PlanResult toward = look_past_specks(*grid, start, target, kNoBound);
-      if (toward.status == planning::PlanStatus::kFound) {
-        result = std::move(toward);
-        approach = true;
-        path.status = omniflow::PathStatus::kApproach;
-        ++speck_plans_;
-      }
+      take_as_approach(look_past_specks(*grid, start, target, kNoBound), speck_plans_);
     }
     // A way round that is much longer than the way past a speck: the same look, once a goal. A
     // second look at the same goal would be made from the speck itself (refused) or from
@@ -318,14 +315,8 @@ class Planner final : public omniflow::Node {
         detour_looked_ && goal->x_m == detour_goal_x_m_ && goal->z_m == detour_goal_z_m_;
     if (result.status == planning::PlanStatus::kFound && !approach &&
         look_past_specks_min_detour_m_ > 0.0 && !looked_at_this_goal) {
-      planning::PlanResult toward =
-          look_past_specks(*grid, start, target,
-                           result.length - look_past_specks_min_detour_m_ / grid->resolution_m);
-      if (toward.status == planning::PlanStatus::kFound) {
-        result = std::move(toward);
-        approach = true;
-        path.status = omniflow::PathStatus::kApproach;
-        ++detour_plans_;
+      const double max_length = result.length - look_past_specks_min_detour_m_ / grid->resolution_m;
+      if (take_as_approach(look_past_specks(*grid, start, target, max_length), detour_plans_)) {
         detour_looked_ = true;
         detour_goal_x_m_ = goal->x_m;
         detour_goal_z_m_ = goal->z_m;
