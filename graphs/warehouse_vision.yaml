@@ -115,7 +115,7 @@ nodes:
       look_past_specks_max_cells: 1
       # ...and one that only makes the way long (seed 24's aisle 1): a look once a goal when the
       # way round is 5 m or more longer (planner README, "Looking past a speck that makes a
-      # detour").
+      # detour"; 10 m completes seeds 1-30 too, with longer tours).
       look_past_specks_min_detour_m: 5.0
       start_tolerance_m: 1.0    # an estimate in a mapped obstacle (after a bump) plans its way out
       inflation_radius_m: {file: ../config/robot.yaml, key: planning.inflation_radius_m}
